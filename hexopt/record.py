@@ -24,6 +24,7 @@ EVENTS = ("start", "pose", "gyro_bias", "levelling", "measure", "solve", "comman
           "servos_stopped", "maestro_errors", "resync", "done", "give_up",
           "hold", "relevel", "beyond_reach", "hold_end",  # hold mode (hexopt.levelling.hold)
           "reposition", "step", "lift", "swing", "lower", "contact", "step_end",  # hexopt.stepping
+          "walk", "place",  # hexopt.walking
           "fault", "interrupted", "end")
 
 
@@ -70,7 +71,10 @@ class RunLog:
     """CSV log of a run: one row per sample or event, flushed as it goes.
 
     Columns: ``t_s, roll_deg, pitch_deg, iteration, knee_<LEG>_deg..., hip_<LEG>_deg...,
-    event, detail``. Roll and pitch are the paper's (eqs. 1–2, IMU axes).
+    event, detail``, then the ``columns`` given (``hexopt walk``: the gait phase, the swinging
+    leg and, on the twin, the body's position), each filled on every row by the callable
+    :meth:`set_source` gave it (empty until then). Roll and pitch are the paper's (eqs. 1–2,
+    IMU axes).
 
     Attributes
     ----------
@@ -96,13 +100,16 @@ class RunLog:
         The file cannot be opened or its header written.
     """
 
-    def __init__(self, path, leg_names, sinks=()):
+    def __init__(self, path, leg_names, sinks=(), columns=()):
         self.path = str(path) if path else None
         self.leg_names = tuple(leg_names)
         self.sinks = list(sinks)
+        self.columns = tuple(columns)
+        self._sources = {}
         self.header = (["t_s", "roll_deg", "pitch_deg", "iteration"]
                        + [f"knee_{n}_deg" for n in self.leg_names]
-                       + [f"hip_{n}_deg" for n in self.leg_names] + ["event", "detail"])
+                       + [f"hip_{n}_deg" for n in self.leg_names] + ["event", "detail"]
+                       + list(self.columns))
         self.rows = 0
         self.dropped = 0
         self.error = None
@@ -119,6 +126,21 @@ class RunLog:
         except OSError as exc:
             self._abandon()
             raise RunLogError(f"cannot write the log {self.path}: {exc.strerror or exc}") from None
+
+    def set_source(self, column: str, source) -> None:
+        """Fill ``column`` (one of the ``columns`` given) with ``source()`` on every row from
+        now on (a float is written with 5 decimals); a column the log does not have is
+        ignored."""
+        if column in self.columns:
+            self._sources[column] = source
+
+    def _extra(self) -> list:
+        out = []
+        for c in self.columns:
+            f = self._sources.get(c)
+            v = "" if f is None else f()
+            out.append(f"{v:.5f}" if isinstance(v, float) else v)
+        return out
 
     def _abandon(self) -> None:
         if self._f is not None:
@@ -155,7 +177,7 @@ class RunLog:
             return
         row = ([f"{t:.4f}", f"{math.degrees(roll):.5f}", f"{math.degrees(pitch):.5f}", iteration]
                + [f"{math.degrees(q):.4f}" for q in knees] + [f"{math.degrees(q):.4f}" for q in hips]
-               + [event, detail])
+               + [event, detail] + (self._extra() if self.columns else []))
         if self._w is not None:
             try:
                 self._w.writerow(row)

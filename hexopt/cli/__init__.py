@@ -4,6 +4,7 @@ Sub-commands (``hexopt COMMAND --help`` for each)::
 
     level      level the body: the MuJoCo twin (--sim, default scenario: the paper's Fig. 7)
                or the real robot (--port, --i2c-bus)
+    walk       walk on the slope with the body level (--sim: the twin; --port: the robot)
     calibrate  identify the IMU level reference and the knee servos (once, before levelling)
     plot       plot a levelling log (CSV) like the paper's Figs. 7-8
     envelope   the reachable slope envelope of a model (JSON and polar plot)
@@ -59,10 +60,12 @@ def build_parser() -> argparse.ArgumentParser:
     from hexopt.cli.emulate import add_emulate_parser
     from hexopt.cli.envelope import add_envelope_parser
     from hexopt.cli.level import add_level_parser, add_plot_parser
+    from hexopt.cli.walk import add_walk_parser
 
     parser = OneLineParser(prog="hexopt", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     add_level_parser(sub)
+    add_walk_parser(sub)
     add_calibrate_parser(sub)
     add_plot_parser(sub)
     add_envelope_parser(sub)

@@ -78,8 +78,70 @@ def draw_trace(axes, log, title: str = "") -> None:
         axes[0].figure.suptitle(title)
 
 
+def read_walk(path) -> dict:
+    """The walking part of a ``hexopt walk --log`` CSV: per sample while walking, ``t`` (s),
+    ``distance`` (m from the walk's first sample: the body's true horizontal path on the twin's
+    logs, which carry ``body_x_m``/``body_y_m``, else the gait's ``odometry_m``), ``roll`` and
+    ``pitch`` (deg, the fused attitude), ``swing`` (the leg in the air)."""
+    t, dist, roll, pitch, swing = [], [], [], [], []
+    start = None
+    try:
+        for row in _rows(path):
+            if row["event"] != "sample" or row.get("gait_phase") != "walk":
+                continue
+            if row.get("body_x_m"):
+                p = np.array([float(row["body_x_m"]), float(row["body_y_m"])])
+                start = p if start is None else start
+                d = float(np.hypot(*(p - start)))
+            else:
+                d = float(row.get("odometry_m") or "nan")
+            t.append(float(row["t_s"]))
+            dist.append(d)
+            roll.append(float(row["roll_deg"]))
+            pitch.append(float(row["pitch_deg"]))
+            swing.append(row.get("swing_leg", ""))
+    except OSError as exc:
+        raise HexoptError(f"{path}: cannot read the log: {exc.strerror}") from None
+    return {"t": np.array(t), "distance": np.array(dist), "roll": np.array(roll),
+            "pitch": np.array(pitch), "swing": swing}
+
+
+def _is_walk_log(path) -> bool:
+    with open(path, "rb") as f:
+        head = f.readline()
+    return b"gait_phase" in head
+
+
+def draw_walk(axes, walk, title: str = "") -> None:
+    """Pitch (axes[0]) and roll (axes[1]) against distance, of :func:`read_walk`'s data."""
+    for ax, key, label in ((axes[0], "pitch", "Pitch θ (°)"), (axes[1], "roll", "Roll φ (°)")):
+        ax.plot(walk["distance"], walk[key], lw=0.8)
+        ax.set_xlabel("Distance walked (m)")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    if title:
+        axes[0].figure.suptitle(title)
+
+
+def plot_walk(csv_path, out_path, title: str = "") -> None:
+    """Write roll and pitch against distance of a ``hexopt walk`` log to ``out_path``."""
+    walk = read_walk(csv_path)
+    if not len(walk["t"]):
+        raise HexoptError(f"{csv_path}: the log has no samples while walking")
+    fig = Figure(figsize=(11, 4))
+    draw_walk(fig.subplots(1, 2), walk, title)
+    fig.tight_layout()
+    fig.savefig(out_path, dpi=110)
+
+
 def plot_trace(csv_path, out_path, title: str = "") -> None:
-    """Write the two-panel trace plot of ``csv_path`` to ``out_path``."""
+    """Write the two-panel trace plot of ``csv_path`` to ``out_path`` (a ``hexopt walk`` log:
+    :func:`plot_walk`, roll and pitch against distance)."""
+    try:
+        if _is_walk_log(csv_path):
+            return plot_walk(csv_path, out_path, title)
+    except OSError as exc:
+        raise HexoptError(f"{csv_path}: cannot read the log: {exc.strerror}") from None
     log = read_log(csv_path)
     if not len(log["t"]):
         raise HexoptError(f"{csv_path}: the log has no samples")

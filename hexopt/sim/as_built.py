@@ -428,7 +428,15 @@ def draw(model, build_seed: int | None, spec: AsBuiltSpec = AS_BUILT) -> AsBuilt
     hexopt.ModelError
         The tolerances are so large that a drawn linkage no longer assembles over its knee
         range (never with the default spec).
+
+    Notes
+    -----
+    The servos get the model's stall torque (``[servos] stall_torque_Nm``: a model that
+    declares stronger servos is built with them); the rest of the servo (speed, band, play)
+    is the spec's.
     """
+    if spec.stall_torque_nm != model.stall_torque:
+        spec = replace(spec, stall_torque_nm=float(model.stall_torque))
     key = (model.path, model.sha256, build_seed, spec)
     if key not in _DRAWN:
         _DRAWN[key] = _draw(model, build_seed, spec)

@@ -138,7 +138,8 @@ def initial_qpos(model, inclination: float, yaw: float, knees, hips, config: Twi
 
 
 def twin_mjcf(model, inclination: float, yaw: float, stance_knees, stance_hips,
-              config: TwinConfig = TwinConfig(), build=None, ground_turns: bool = False) -> str:
+              config: TwinConfig = TwinConfig(), build=None, ground_turns: bool = False,
+              terrain=None) -> str:
     """MJCF text of the twin on a slope, starting (keyframe "init") at the given pose.
 
     Parameters
@@ -156,6 +157,10 @@ def twin_mjcf(model, inclination: float, yaw: float, stance_knees, stance_hips,
         the model as drawn.
     ground_turns : bool, optional
         The ground on the hinge "ground_turn" (a moving ground); False: a static plane.
+    terrain : hexopt.sim.terrain.Ramp, optional
+        A ground that is not one plane, as the height field "terrain" (its data goes into
+        ``hfield_data`` after compiling: :meth:`hexopt.sim.Twin.__init__`); the robot is then
+        placed by ``inclination`` and ``yaw`` as on a plane (0: flat, the ramp's start).
     """
     loaded = build is not None and not build.spec.rigid_servos
     qpos0 = initial_qpos(model, inclination, yaw, stance_knees, stance_hips, config, build)  # 1. start pose
@@ -166,7 +171,7 @@ def twin_mjcf(model, inclination: float, yaw: float, stance_knees, stance_hips,
     ctrl0 = [0.0 if loaded else qpos0[7 + 3 * i + j]                                      # 5. hold the pose
              for i in range(len(model.legs)) for j in (0, 1)]
     return _document(model, config, world_from_ground(inclination, yaw), qpos0, legs,        # 6. the file
-                     equality, actuators, ctrl0, build, ground_turns)
+                     equality, actuators, ctrl0, build, ground_turns, terrain)
 
 
 def _leg_geometry(model, i: int, build):
@@ -229,15 +234,19 @@ def _body_inertial(model, build) -> str:
     return f'\n      <inertial pos="{_f(build.com_offset)}" mass="{m:.12g}" diaginertia="{_f(inertia)}"/>'
 
 
+def _ground_contact(c: TwinConfig) -> str:
+    """The ground's contact attributes (the plane's, the slab's and the terrain's)."""
+    return (f'contype="1" conaffinity="1" condim="3" friction="{c.friction:.12g} 0.005 0.0001" '
+            f'solref="{_f(c.contact_solref)}" solimp="{_f(c.contact_solimp)}" rgba="0.55 0.5 0.4 1"')
+
+
 def _ground_geom(c: TwinConfig, R_g, indent: str, slab: bool = False) -> str:
     """The ground plane (frame ``R_g``: z its normal, x uphill); ``slab``: a 4 m square box
     0.1 m thick whose top face is that plane (MuJoCo allows planes only in static bodies)."""
-    solref, solimp = _f(c.contact_solref), _f(c.contact_solimp)
     shape = (f'type="box" size="2 2 {GROUND_SLAB_HALF_M:.12g}" pos="{_f(-GROUND_SLAB_HALF_M * np.asarray(R_g)[:, 2])}"'
              if slab else 'type="plane" size="2 2 0.05"')
-    return (f'{indent}<geom name="ground" {shape} quat="{_f(quat_from_matrix(R_g))}"\n'
-            f'{indent}      contype="1" conaffinity="1" condim="3" friction="{c.friction:.12g} 0.005 0.0001"\n'
-            f'{indent}      solref="{solref}" solimp="{solimp}" rgba="0.55 0.5 0.4 1"/>\n')
+    return f'{indent}<geom name="ground" {shape} quat="{_f(quat_from_matrix(R_g))}"\n{indent}      {_ground_contact(c)}/>\n'
+
 
 
 #: Mass (kg) and inertia (kg m²) of the turning ground's body: heavy, so that within one physics
@@ -257,8 +266,14 @@ def _turning_ground(c: TwinConfig, R_g) -> str:
 
 
 def _document(model, c: TwinConfig, R_g, qpos0, legs_xml: str, equality_xml: str,
-              actuator_xml: str, ctrl0, build=None, ground_turns: bool = False) -> str:
+              actuator_xml: str, ctrl0, build=None, ground_turns: bool = False, terrain=None) -> str:
     """The whole MJCF: options, defaults, ground, body with IMU site and legs, constraints."""
+    asset = ground = ""
+    if terrain is not None:
+        a, g, _ = terrain.mjcf(_ground_contact(c))
+        asset, ground = f"  <asset>{a}</asset>\n", f"    {g}\n"
+    elif not ground_turns:
+        ground = _ground_geom(c, R_g, "    ")
     bx, by, bz = model.body_size
     imu_quat = quat_from_matrix(model.imu_rotation if build is None else build.imu_rotation(model))
     damping = c.joint_damping if build is None or build.spec.rigid_servos \
@@ -270,7 +285,7 @@ def _document(model, c: TwinConfig, R_g, qpos0, legs_xml: str, equality_xml: str
   <option timestep="{c.timestep_s:.12g}" gravity="0 0 {-STANDARD_GRAVITY:.12g}" integrator="implicitfast"
           cone="elliptic" impratio="{c.impratio:.12g}" solver="Newton" iterations="50" tolerance="1e-10"/>
   <visual><global offwidth="1280" offheight="960"/></visual>
-  <default>
+{asset}  <default>
     <default class="leg">
       <joint armature="{c.joint_armature:.12g}" damping="{damping:.12g}"/>
     </default>
@@ -284,7 +299,7 @@ def _document(model, c: TwinConfig, R_g, qpos0, legs_xml: str, equality_xml: str
   </default>
   <worldbody>
     <light name="sun" pos="0 0 2" dir="0 0 -1" directional="true"/>
-{"" if ground_turns else _ground_geom(c, R_g, "    ")}    <body name="body" pos="{_f(qpos0[:3])}" quat="{_f(qpos0[3:7])}">
+{ground}    <body name="body" pos="{_f(qpos0[:3])}" quat="{_f(qpos0[3:7])}">
       <freejoint name="root"/>{_body_inertial(model, build)}
       <geom name="body_box" type="box" size="{bx / 2:.12g} {by / 2:.12g} {bz / 2:.12g}"
             mass="{model.body_mass:.12g}" contype="2" conaffinity="1" condim="3"

@@ -153,8 +153,11 @@ class Twin:
     """
 
     def __init__(self, model, *, inclination, yaw, seed=0, config=TwinConfig(), stance=None,
-                 build=None, ground_motion=None):
+                 build=None, ground_motion=None, terrain=None):
         self.model = model
+        #: A ground that is not one plane (:class:`hexopt.sim.terrain.Ramp`), None: the plane
+        #: of ``inclination`` and ``yaw``.
+        self.terrain = terrain
         #: How the ground turns once :meth:`start_ground_motion` is called
         #: (:class:`hexopt.sim.ground_motion.GroundMotion`); None: it stands still.
         self.ground_motion = ground_motion
@@ -180,8 +183,10 @@ class Twin:
                 self.servos.setpoint = self.servos.angle.copy()
             knees, hips = self.servos.angle[1::2].copy(), self.servos.angle[0::2].copy()
         self.xml = mjcf.twin_mjcf(model, self.inclination, self.yaw, knees, hips, config, build,
-                                  ground_turns=ground_motion is not None)
+                                  ground_turns=ground_motion is not None, terrain=terrain)
         self.mj_model = mujoco.MjModel.from_xml_string(self.xml)
+        if terrain is not None:
+            self.mj_model.hfield_data[:] = terrain.mjcf("")[2]
         self.mj_data = mujoco.MjData(self.mj_model)
         mujoco.mj_resetDataKeyframe(self.mj_model, self.mj_data, 0)
         mujoco.mj_forward(self.mj_model, self.mj_data)
@@ -575,5 +580,28 @@ class Twin:
         return self._max_slip
 
     def ground_normal(self):
-        """Unit normal of the slope, world frame (as it is now, for a moving ground)."""
+        """Unit normal of the slope, world frame (as it is now, for a moving ground; for a
+        terrain, the plane the robot was placed on)."""
         return self._normal.copy()
+
+    def ground_normals_at(self, points):
+        """Unit normals (N, 3), world, of the ground under ``points`` (N, 3): the terrain's
+        at each point's x-y, or the plane's."""
+        P = np.atleast_2d(np.asarray(points, float))
+        if self.terrain is not None:
+            return self.terrain.normals(P)
+        return np.tile(self._normal, (len(P), 1))
+
+    def body_position(self):
+        """The body frame's origin, world, m."""
+        return self.mj_data.xpos[self._body_id].copy()
+
+    def body_touches_ground(self):
+        """Whether the body's box is in contact with the ground (a fallen or bellied robot)."""
+        d, m = self.mj_data, self.mj_model
+        box, ground = m.geom("body_box").id, m.geom("ground").id
+        for k in range(d.ncon):
+            c = d.contact[k]
+            if {int(c.geom1), int(c.geom2)} == {box, ground}:
+                return True
+        return False
