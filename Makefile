@@ -6,7 +6,7 @@ MODEL  ?= models/paper_hexapod.toml
 BUILD  := build/$(basename $(notdir $(MODEL)))
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test venv solver bench bench-twin envelope clean faults calibration
+.PHONY: demo test venv solver bench bench-twin bench-walk envelope clean faults calibration
 
 venv: $(STAMP)
 
@@ -62,6 +62,11 @@ clean:
 # build seed calibrated once and cached in build/<model>/calibration_build<N>.toml).
 bench-twin: solver
 	$(PY) -m hexopt twin-bench --yaws 20 --build-seeds 0-4 --jobs 2 --json $(BUILD)/twin_bench.json
+
+# The walking benchmark (issue 14): 1 m walks up, across and down 5 deg, the ramp, 7.6 deg,
+# as built calibrated and as drawn; the control loop's tick cost.
+bench-walk: $(STAMP)
+	$(PY) -m hexopt walk-bench --jobs 2 --json $(BUILD)/walk_bench.json
 
 # The fault matrix on the twin (issue 11): every --fault of `hexopt level --sim --list-faults`
 # on the robot as drawn and as built, and the bad-input cases, one row each (fault, robot,

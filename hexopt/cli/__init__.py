@@ -12,6 +12,7 @@ Sub-commands (``hexopt COMMAND --help`` for each)::
     codegen    generate and compile the C levelling solver into build/<model>/
     bench      solve-time benchmark: compiled C, runtime, CasADi SQP and IPOPT, closed form
     twin-bench levelling benchmark on the twin: iterations and time to band over yaws
+    walk-bench walking benchmark on the twin: speed, true tilt, slip, the loop's tick cost
     imu        live roll, pitch and stillness from an MPU-6050 (bring-up)
     servo      send one servo target or read the Maestro's status (bring-up)
     emulate    serve an emulated Maestro on a pseudo-terminal (hexopt emulate maestro)
@@ -54,6 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command registered."""
     from hexopt.bench.solver import add_bench_parser
     from hexopt.bench.twin import add_twin_bench_parser
+    from hexopt.bench.walk import add_walk_bench_parser
     from hexopt.codegen.cli import add_codegen_parser
     from hexopt.cli.calibrate import add_calibrate_parser
     from hexopt.cli.drivers import add_imu_parser, add_servo_parser
@@ -73,6 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_codegen_parser(sub)
     add_bench_parser(sub)
     add_twin_bench_parser(sub)
+    add_walk_bench_parser(sub)
     add_imu_parser(sub)
     add_servo_parser(sub)
     add_emulate_parser(sub)

@@ -167,7 +167,7 @@ def _walk_robot(args, model, config, walk, log, cal):
     from hexopt.errors import HexoptError
     from hexopt.imu import MPU6050
     from hexopt.servo import Maestro, MaestroError, ServoMap
-    from hexopt.walking.walker import WALK_DLPF, WalkRunner
+    from hexopt.walking.walker import WALK_DLPF, SleepMeter, WalkRunner
 
     print(f"robot: {model.name}, Maestro {args.port}, MPU-6050 on I2C bus {args.i2c_bus}")
     try:
@@ -176,11 +176,13 @@ def _walk_robot(args, model, config, walk, log, cal):
         raise HexoptError(f"cannot open I2C bus {args.i2c_bus} (/dev/i2c-{args.i2c_bus}): "
                           f"{exc.strerror or exc}") from None
     with bus:
-        imu = MPU6050(bus, address=args.imu_address, bus_id=args.i2c_bus, dlpf=WALK_DLPF)
+        meter = SleepMeter(time.sleep)  # the ticks' cost leaves the waits for the IMU out
+        imu = MPU6050(bus, address=args.imu_address, bus_id=args.i2c_bus, dlpf=WALK_DLPF, sleep=meter)
         maestro = Maestro(args.port, device_number=args.device_number)
         try:
             return WalkRunner(model, imu, maestro, ServoMap.from_model(model), config=config, log=log,
-                              walk=walk, calibration=cal, calibration_path=args.calibration).run()
+                              walk=walk, calibration=cal, calibration_path=args.calibration,
+                              sleep=meter, sleep_meter=meter).run()
         finally:
             try:
                 maestro.close()

@@ -21,7 +21,7 @@ import numpy as np
 from hexopt.robot import tilt
 from hexopt.runner import RunLog, RunnerConfig
 from hexopt.sim.run import twin_build
-from hexopt.walking.walker import LOG_COLUMNS, WALK_DLPF, WalkConfig, WalkSummary
+from hexopt.walking.walker import LOG_COLUMNS, WALK_DLPF, SleepMeter, WalkConfig, WalkSummary
 
 #: The log's extra columns of a walk: the gait phase, the swinging leg, and on the twin the
 #: body's position (world, m).
@@ -127,7 +127,8 @@ def walk_on_twin(model, *, inclination: float, yaw: float, walk: WalkConfig = Wa
             pos = {"p": twin.body_position()}
             for i, c in enumerate("xyz"):
                 log.set_source(f"body_{c}_m", lambda i=i: float(pos["p"][i]))
-            imu = MPU6050(twin.i2c_bus, bus_id="twin", time_source=clock.now, sleep=clock.sleep, dlpf=WALK_DLPF)
+            meter = SleepMeter(clock.sleep)  # the ticks' cost leaves the simulator out
+            imu = MPU6050(twin.i2c_bus, bus_id="twin", time_source=clock.now, sleep=meter, dlpf=WALK_DLPF)
             touched = {"any": False}
             R_imu = model.imu_rotation
             count = {"n": 0}
@@ -148,7 +149,7 @@ def walk_on_twin(model, *, inclination: float, yaw: float, walk: WalkConfig = Wa
             with Maestro(twin.maestro_port, device_number=device_number) as maestro:
                 feet = StanceSlip(twin)
                 runner = WalkRunner(model, imu, maestro, ServoMap.from_model(model), config=config,
-                                    log=log, now=clock.now, sleep=clock.sleep, walk=walk, feet=feet,
+                                    log=log, now=clock.now, sleep=meter, sleep_meter=meter, walk=walk, feet=feet,
                                     slip=lambda: max((m for _, m in feet.stances), default=feet()),
                                     calibration=calibration, calibration_path=calibration_path)
                 clock.subscribe(record)

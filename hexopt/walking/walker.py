@@ -53,9 +53,10 @@ Figures (the summary, :class:`WalkSummary`): ``distance_m`` and ``speed_m_s`` �
 gait's odometry (strides walked, no slip counted); on the twin the body's true displacement —,
 ``roll_rms_deg``, ``pitch_rms_deg``, ``tilt_max_deg`` (the IMU's attitude over the walk),
 ``fell``, ``max_foot_slip_mm``, the tick's cost (``tick_ms_median`` / ``tick_ms_max``: the
-wall time from the IMU samples in hand to the last target sent, and ``late_ticks``: ticks whose
-whole period, IMU read included, took longer than 1.5 periods of wall time; on the twin the
-read includes the physics, so ``late_ticks`` is only meaningful on a robot).
+wall time of a tick — the IMU read, the trim, the gait, the closed forms, the limits, the Set
+Targets — less the time the IMU driver slept waiting for its samples (:class:`SleepMeter`),
+and ``late_ticks``: ticks whose whole period took longer than 1.5 periods of wall time; on the
+twin the simulator runs inside those sleeps, so ``late_ticks`` is only meaningful on a robot).
 """
 
 from __future__ import annotations
@@ -72,7 +73,6 @@ from hexopt.imu.attitude import tilt_angle
 from hexopt.levelling.stability import StabilityError, stability_margin
 from hexopt.robot import statics, tilt
 from hexopt.runner import LevelSummary, Runner
-from hexopt.stepping.geometry import ground_plane
 from hexopt.stepping.order import MIN_HIP_MOVE_RAD
 from hexopt.stepping.step import StepConfig, Stepper
 from hexopt.walking import legs as wl
@@ -94,6 +94,23 @@ FALL_TILT_RAD = math.radians(30.0)
 LOG_COLUMNS = ("gait_phase", "swing_leg", "odometry_m")
 #: Gait phase column values of the log.
 PHASES = ("stand", "level", "place", "walk", "end")
+
+
+class SleepMeter:
+    """A ``sleep`` that counts how long it slept (s, :attr:`slept`): passed to the IMU driver
+    and the runner, it lets a tick's cost leave out the wait for the IMU's next samples (on a
+    robot the loop's pacing; on the twin the simulator, which runs inside the sleeps)."""
+
+    def __init__(self, sleep):
+        self._sleep = sleep
+        self.slept = 0.0
+
+    def __call__(self, seconds: float) -> None:
+        t0 = time.perf_counter()
+        try:
+            self._sleep(seconds)
+        finally:
+            self.slept += time.perf_counter() - t0
 
 
 class WalkFault(HexoptError):
@@ -134,6 +151,10 @@ class WalkConfig:
     learn_gain : float
         Of each swing's pre-turn: the share of the tilt error seen during a leg's swing added
         to that leg's pre-turn for its next swing (module doc).
+    height_rate_m_s : float
+        Fastest change of the body's height over the ground while walking, m/s (the height
+        follows the window as the ground steepens or flattens: :meth:`WalkRunner._replan_height`;
+        5 mm/s: 2.6 times what the ramp's 0.2 m transition to 5° needs at 2 cm/s).
     sag_prior : float
         Each leg's first pre-turn, as a share of what the calibration's sag model predicts
         its lift turns the loaded feet's plane by (:meth:`WalkRunner._sag_turn`). [measured on
@@ -156,6 +177,7 @@ class WalkConfig:
     level_iterations: int = 2
     learn_gain: float = 0.5
     sag_prior: float = 0.5
+    height_rate_m_s: float = 0.005
 
     def __post_init__(self):
         for name in ("distance_m", "speed_m_s", "amplitude", "lift_m", "trim_gain"):
@@ -187,7 +209,7 @@ class WalkSummary(LevelSummary):
     heading_deg, body_height_mm, lift_mm, stride_mm, period_s : float or None
         The walk as planned.
     tick_ms_median, tick_ms_max : float or None
-        Cost of a tick after the IMU read (trim, gait, limits, Set Target), wall ms.
+        Cost of a tick (module doc), wall ms.
     ticks, late_ticks : int
     """
 
@@ -232,15 +254,19 @@ class WalkRunner(Runner):
     feet : object, optional
         The twin's stance-foot meter (:class:`hexopt.sim.slip.StanceSlip`: ``lift(i)``,
         ``land(i)``); None on a robot.
+    sleep_meter : SleepMeter, optional
+        The ``sleep`` the IMU driver was given, for the ticks' cost (None: the cost includes
+        the waits).
     """
 
     def __init__(self, *args, walk: WalkConfig = WalkConfig(), step_config: StepConfig = StepConfig(),
-                 feet=None, **kwargs):
+                 feet=None, sleep_meter: SleepMeter | None = None, **kwargs):
         kwargs.setdefault("solve", _no_levelling_solve)  # the walk's legs are closed forms
         super().__init__(*args, **kwargs)
         self.walk = walk
         self.stepper = Stepper(self, step_config, feet=None)
         self.feet = feet
+        self.sleep_meter = sleep_meter
         self.summary = WalkSummary(**vars(self.summary))
         self.phase_name = "stand"
         self.swing_leg = ""
@@ -427,6 +453,31 @@ class WalkRunner(Runner):
                      f"roll {s.roll_rms_deg:.2f} / pitch {s.pitch_rms_deg:.2f} deg, max {s.tilt_max_deg:.2f} deg")
         self._event("done", s.message, roll, pitch)
 
+    def _replan_height(self) -> None:
+        """At each lift: the height window for the plane as the trim has turned it (a ground
+        that steepens under the robot — ``--terrain ramp`` — needs the body higher over it,
+        the downhill feet lower); the body's target height moves into it by the least change,
+        and the next swing's lift shrinks to what fits (never below the step's least
+        clearance).
+
+        Raises
+        ------
+        WalkFault
+            No height leaves the least clearance: the ground ahead is steeper than the knees
+            can walk level on.
+        """
+        w = self.walk
+        lo, hi = wl.height_window(self.model, self.plane.normal, self.centre, w.amplitude, 0.0,
+                                  w.knee_margin_m, samples=5)
+        lift = min(w.lift_m, hi - lo)
+        if lift < self.stepper.config.min_clearance_m:
+            ground = math.degrees(tilt.angle_between(self.plane.normal, tilt.Z))
+            raise WalkFault(f"the ground under the robot has steepened to {ground:.1f} deg: over a "
+                            f"stride the knees leave {1e3 * max(hi - lo, 0.0):.1f} mm to lift a foot "
+                            f"with the body level ({1e3 * self.stepper.config.min_clearance_m:g} mm needed)")
+        self.lift = lift
+        self._height_target = min(max(self._height_target, lo), hi - lift)
+
     def _sag_turn(self, leg: str) -> np.ndarray:
         """The turn (rotation vector, body frame, rad) the loaded feet's plane makes when
         ``leg`` lifts, from the calibration's sag (:func:`hexopt.levelling.ground.feet_normal`
@@ -508,13 +559,14 @@ class WalkRunner(Runner):
         tilted_since = None
         swinging = None
         self.feedforward, self._swing_error = {}, (np.zeros(3), 0.0)
+        self._height_target = self.plane.offset
         total = math.ceil(w.distance_m / g.stride_m * len(g.order))  # swings to make
         knees = self.knees.copy()
-        wall_prev = time.perf_counter()
+        slept = (lambda: 0.0) if self.sleep_meter is None else (lambda: self.sleep_meter.slept)
+        wall_prev, slept_prev = time.perf_counter(), slept()
         last_t = t0
         while True:
             self._read(TICK_SAMPLES)
-            wall_got = time.perf_counter()
             now = self.now()
             t = now - t0
             dt, last_t = now - last_t, now
@@ -548,6 +600,7 @@ class WalkRunner(Runner):
                     self.feet.land(model.leg_names.index(swinging))
                 self._learn(swinging)
                 if leg is not None:
+                    self._replan_height()
                     self._check_lift(leg, self.knees, self.hips, up)
                     if leg not in self.feedforward:
                         self.feedforward[leg] = self.walk.sag_prior * self._sag_turn(leg)
@@ -555,6 +608,9 @@ class WalkRunner(Runner):
                         self.feet.lift(model.leg_names.index(leg))
                 swinging = leg
             self.swing_leg = leg or ""
+            step = w.height_rate_m_s * dt  # the body height follows the window, rate-limited
+            c = self.plane.offset + min(max(self._height_target - self.plane.offset, -step), step)
+            self.plane = wl.Plane(self.plane.normal, c)
             base = self.plane
             w_ff = self._feedforward_weight(leg, t)
             if w_ff > 0:
@@ -569,10 +625,10 @@ class WalkRunner(Runner):
             self._send_pose(knees, hips)
             self.odometry = g.stride_m * min(t, total * g.swing_s) / g.period_s
             s.odometry_m = self.odometry
-            wall_done = time.perf_counter()
-            s.tick_ms.append((wall_done - wall_got) * 1e3)
+            wall_done, slept_done = time.perf_counter(), slept()
+            s.tick_ms.append(((wall_done - wall_prev) - (slept_done - slept_prev)) * 1e3)
             s.late_ticks += (wall_done - wall_prev) > 1.5 * period
-            wall_prev = wall_done
+            wall_prev, slept_prev = wall_done, slept_done
             s.ticks += 1
             if now >= next_check:
                 next_check = now + w.maestro_check_s
@@ -590,6 +646,8 @@ class WalkRunner(Runner):
         self._wait_for_body()
 
     def _walk_figures(self, s) -> None:
+        if self.t_walk0 is not None and self.t_walk1 is None:  # ended by a fault or a signal
+            s.walk_s = self.now() - self.t_walk0
         if s.tick_ms:
             s.tick_ms_median, s.tick_ms_max = statistics.median(s.tick_ms), max(s.tick_ms)
         if self.gait is not None:

@@ -1,0 +1,155 @@
+"""The walking benchmark (issue 14's targets): ``hexopt walk-bench`` / ``make bench-walk``.
+
+Cases, each a 1 m walk (``--distance``) on the twin behind the real drivers::
+
+    up, across, down   5° plane slope at yaw 0, 90, 180 (heading 0: forward)
+    ramp               0.3 m flat, 0.2 m of transition, then 5° (up: yaw 0)
+    7.6 up/across/down the paper's slope: how far it gets and what stops it
+    S3111 flat         the paper's own servos (models/paper_hexapod.toml) on flat ground
+
+on the robot as built with its calibration (build seed 0, the calibration cached like the
+levelling benchmark's: :func:`hexopt.bench.twin.calibration_path`) and as drawn. The targets
+(:data:`TARGETS`): speed ≥ 1.5 cm/s, true tilt rms ≤ 0.5° and max ≤ 1.5°, never falling, foot
+slip ≤ 5 mm per stride (median over every stance). Figures, not tests: nothing asserts.
+
+**The control loop's cost.** Every tick of every run records its wall time from the IMU
+samples in hand to the last Set Target written (the trim, the gait, each leg's closed form,
+the limits, the serial write to the pty: everything the Python runner does per tick except
+waiting for the IMU's next samples, which on a robot is the 50 Hz pacing itself and on the
+twin is the physics). The table gives its median, 99th percentile and maximum over all ticks,
+and the share of the 20 ms period that leaves (on a robot add the I²C reads, ~0.6 ms for two
+14-byte bursts at 400 kHz).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+
+from hexopt.bench.twin import AS_DRAWN, CALIBRATED, _map, calibrate_build, calibration_path
+
+#: The targets of issue 14 (twin).
+TARGETS = {"speed_m_s": 0.015, "true_tilt_rms_deg": 0.5, "true_tilt_max_deg": 1.5,
+           "foot_slip_median_mm": 5.0}
+WALK_MODEL = "models/paper_hexapod_hs645mg.toml"
+S3111_MODEL = "models/paper_hexapod.toml"
+#: (name, model, slope deg, yaw deg, terrain)
+CASES = (("up", WALK_MODEL, 5.0, 0.0, None), ("across", WALK_MODEL, 5.0, 90.0, None),
+         ("down", WALK_MODEL, 5.0, 180.0, None), ("ramp", WALK_MODEL, 5.0, 0.0, "ramp"),
+         ("7.6 up", WALK_MODEL, 7.6, 0.0, None), ("7.6 across", WALK_MODEL, 7.6, 90.0, None),
+         ("7.6 down", WALK_MODEL, 7.6, 180.0, None), ("S3111 flat", S3111_MODEL, 0.0, 0.0, None))
+#: The 20 ms period of the 50 Hz loop, ms.
+PERIOD_MS = 20.0
+
+
+def walk_run(job) -> dict:
+    """One walk (a process-pool task)."""
+    from hexopt.robot.model import load_model
+    from hexopt.sim.walk_run import walk_on_twin
+    from hexopt.walking.walker import WalkConfig
+
+    name, model_path, slope, yaw, terrain, robot, cal_path, distance = job
+    model = load_model(model_path)
+    cal = None
+    if cal_path is not None:
+        from hexopt.calibration.file import read
+
+        cal = read(cal_path, model)
+    w = walk_on_twin(model, inclination=math.radians(slope), yaw=math.radians(yaw),
+                     walk=WalkConfig(distance_m=distance), ideal=robot == AS_DRAWN, calibration=cal,
+                     terrain=terrain)
+    s = w.summary
+    out = {k: getattr(s, k) for k in ("outcome", "message", "distance_m", "odometry_m", "speed_m_s",
+                                      "true_tilt_rms_deg", "true_tilt_max_deg", "roll_rms_deg",
+                                      "pitch_rms_deg", "tilt_max_deg", "fell", "foot_slip_median_mm",
+                                      "max_foot_slip_mm", "body_height_mm", "lift_mm")}
+    out.update(case=name, robot=robot, model=model.name, slope_deg=slope, yaw_deg=yaw,
+               terrain=terrain or "plane", wall_s=w.wall_s, tick_ms=list(s.tick_ms))
+    return out
+
+
+def passes(row: dict) -> bool:
+    """Every target of :data:`TARGETS` met, walked the distance, not fallen."""
+    if row["outcome"] != "done" or row["fell"]:
+        return False
+    get = (lambda k: row.get(k) if row.get(k) is not None else math.inf)
+    return (row["speed_m_s"] >= TARGETS["speed_m_s"] and get("true_tilt_rms_deg") <= TARGETS["true_tilt_rms_deg"]
+            and get("true_tilt_max_deg") <= TARGETS["true_tilt_max_deg"]
+            and get("foot_slip_median_mm") <= TARGETS["foot_slip_median_mm"])
+
+
+def tick_figures(rows) -> dict:
+    """Median, 99th percentile and max of every tick's cost over ``rows``, ms."""
+    ticks = sorted(t for r in rows for t in r["tick_ms"])
+    if not ticks:
+        return {}
+    p99 = ticks[min(len(ticks) - 1, int(0.99 * len(ticks)))]
+    return {"ticks": len(ticks), "median_ms": statistics.median(ticks), "p99_ms": p99, "max_ms": ticks[-1],
+            "period_ms": PERIOD_MS, "median_share_of_period": statistics.median(ticks) / PERIOD_MS}
+
+
+def format_table(rows) -> str:
+    f = (lambda v, fmt: "-" if v is None else fmt.format(v))
+    head = (f"{'case':<11} {'robot':<20} {'outcome':<8} {'dist m':>6} {'cm/s':>5} {'tilt rms':>8} "
+            f"{'tilt max':>8} {'slip med':>8} {'slip max':>8} {'fell':>4} pass")
+    out = [head, "-" * len(head)]
+    for r in rows:
+        out.append(f"{r['case']:<11} {r['robot']:<20} {r['outcome']:<8} {r['distance_m']:>6.3f} "
+                   f"{100 * r['speed_m_s']:>5.2f} {f(r['true_tilt_rms_deg'], '{:>8.2f}')} "
+                   f"{f(r['true_tilt_max_deg'], '{:>8.2f}')} {f(r['foot_slip_median_mm'], '{:>8.2f}')} "
+                   f"{f(r['max_foot_slip_mm'], '{:>8.2f}')} {'yes' if r['fell'] else 'no':>4} "
+                   f"{'yes' if passes(r) else 'no'}")
+        if r["outcome"] != "done":
+            out.append(f"{'':<11} -> {r['message'][:150]}")
+    t = tick_figures(rows)
+    if t:
+        out.append(f"tick cost (Python runner, {t['ticks']} ticks): median {t['median_ms']:.2f} ms, p99 "
+                   f"{t['p99_ms']:.2f} ms, max {t['max_ms']:.2f} ms of the {PERIOD_MS:g} ms period "
+                   f"({100 * t['median_share_of_period']:.1f} % at the median)")
+    return "\n".join(out)
+
+
+def add_walk_bench_parser(sub) -> None:
+    p = sub.add_parser("walk-bench", help="walking benchmark on the twin: issue 14's targets and the tick cost",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--distance", type=float, default=1.0, metavar="M", help="each walk, m (default 1)")
+    p.add_argument("--robots", default="calibrated,drawn",
+                   help="comma list of calibrated (as built, build seed 0, its calibration) and drawn")
+    p.add_argument("--cases", default=",".join(c[0] for c in CASES),
+                   help="comma list of the cases to run (default all)")
+    p.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
+    p.add_argument("--json", metavar="FILE", help="write every row here")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from hexopt.errors import HexoptError
+    from hexopt.robot.model import load_model
+
+    robots = [{"calibrated": CALIBRATED, "drawn": AS_DRAWN}.get(r.strip()) for r in args.robots.split(",")]
+    if None in robots:
+        raise HexoptError(f"--robots: calibrated and/or drawn, got {args.robots!r}")
+    wanted = [c.strip() for c in args.cases.split(",")]
+    cases = [c for c in CASES if c[0] in wanted]
+    if len(cases) != len(wanted):
+        raise HexoptError(f"--cases: known cases are {', '.join(c[0] for c in CASES)}; got {args.cases!r}")
+    cal = {}
+    if CALIBRATED in robots:
+        for model_path in sorted({c[1] for c in cases}):
+            path = calibrate_build((model_path, 0))
+            if path.startswith("error:"):
+                raise HexoptError(path[len("error: "):])
+            cal[model_path] = path
+            assert str(calibration_path(load_model(model_path), 0)) == path
+    jobs = [(name, m, slope, yaw, terrain, robot, cal.get(m) if robot == CALIBRATED else None, args.distance)
+            for robot in robots for name, m, slope, yaw, terrain in cases]
+    rows = _map(walk_run, jobs, args.jobs, progress=lambda msg: print(msg, flush=True), what="walks")
+    print(format_table(rows))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"targets": TARGETS, "ticks": tick_figures(rows),
+                       "rows": [{k: v for k, v in r.items() if k != "tick_ms"} for r in rows]}, f, indent=1)
+        print(f"wrote {args.json}")
+    return 0
