@@ -29,7 +29,8 @@ FORBIDDEN_IN_CORE = ["hexopt.imu", "hexopt.servo", "hexopt.sim", "hexopt.emulato
                      "hexopt.runner", "hexopt.compiled", "hexopt.solve", "hexopt.codegen", "hexopt.bench",
                      "matplotlib", "mujoco", "serial", "smbus2"]
 ONBOARD = ["hexopt.compiled.runtime", "hexopt.solve", "hexopt.imu", "hexopt.servo", "hexopt.runner",
-           "hexopt.cli.level", "hexopt.cli.drivers"]
+           "hexopt.cli.level", "hexopt.cli.drivers",
+           "hexopt.walking.gait", "hexopt.walking.legs", "hexopt.walking.walker", "hexopt.cli.walk"]
 
 
 def _import_with_blocked(modules, blocked, then: str = ""):

@@ -18,10 +18,10 @@ pytest.importorskip("ipykernel")
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK_DIR = ROOT / "notebooks"
-#: The notebooks issue 6 asks for; any other notebook in notebooks/ is tested as well.
-EXPECTED = ("01_kinematics", "02_slope_envelope", "03_levelling_traces")
+#: The notebooks issues 6 and 14 ask for; any other notebook in notebooks/ is tested as well.
+EXPECTED = ("01_kinematics", "02_slope_envelope", "03_levelling_traces", "04_walking")
 #: Notebooks that drive the MuJoCo twin.
-NEEDS_SIM = {"03_levelling_traces"}
+NEEDS_SIM = {"03_levelling_traces", "04_walking"}
 #: A hang guard per cell, not a speed target (this machine is shared; how long the notebooks
 #: take is the CI's whole duration, which .ci/run keeps well under 20 minutes).
 CELL_TIMEOUT_S = 300

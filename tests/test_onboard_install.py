@@ -97,9 +97,9 @@ def test_the_venv_is_the_onboard_install(onboard):
     assert "site-packages" in info["file"] and not info["file"].startswith(str(ROOT))
 
 
-@pytest.mark.parametrize("args", [["--help"], ["level", "--help"], ["imu", "--help"], ["servo", "--help"],
-                                  ["emulate", "maestro", "--help"]],
-                         ids=["hexopt", "level", "imu", "servo", "emulate-maestro"])
+@pytest.mark.parametrize("args", [["--help"], ["level", "--help"], ["walk", "--help"], ["imu", "--help"],
+                                  ["servo", "--help"], ["emulate", "maestro", "--help"]],
+                         ids=["hexopt", "level", "walk", "imu", "servo", "emulate-maestro"])
 def test_help(onboard, args):
     r = hexopt(onboard, *args)
     assert r.returncode == 0 and r.stderr == "", r.stderr

@@ -4,8 +4,9 @@ Cases, each a 1 m walk (``--distance``) on the twin behind the real drivers::
 
     up, across, down   5° plane slope at yaw 0, 90, 180 (heading 0: forward)
     ramp               0.3 m flat, 0.2 m of transition, then 5° (up: yaw 0)
+    ramp across        the same walked across the slope (yaw 90): the transition is a twist
     7.6 up/across/down the paper's slope: how far it gets and what stops it
-    S3111 flat         the paper's own servos (models/paper_hexapod.toml) on flat ground
+    S3111 flat, 5 up   the paper's own servos (models/paper_hexapod.toml) on flat ground and 5°
 
 on the robot as built with its calibration (build seed 0, the calibration cached like the
 levelling benchmark's: :func:`hexopt.bench.twin.calibration_path`) and as drawn. The targets
@@ -38,8 +39,10 @@ S3111_MODEL = "models/paper_hexapod.toml"
 #: (name, model, slope deg, yaw deg, terrain)
 CASES = (("up", WALK_MODEL, 5.0, 0.0, None), ("across", WALK_MODEL, 5.0, 90.0, None),
          ("down", WALK_MODEL, 5.0, 180.0, None), ("ramp", WALK_MODEL, 5.0, 0.0, "ramp"),
+         ("ramp across", WALK_MODEL, 5.0, 90.0, "ramp"),
          ("7.6 up", WALK_MODEL, 7.6, 0.0, None), ("7.6 across", WALK_MODEL, 7.6, 90.0, None),
-         ("7.6 down", WALK_MODEL, 7.6, 180.0, None), ("S3111 flat", S3111_MODEL, 0.0, 0.0, None))
+         ("7.6 down", WALK_MODEL, 7.6, 180.0, None), ("S3111 flat", S3111_MODEL, 0.0, 0.0, None),
+         ("S3111 5 up", S3111_MODEL, 5.0, 0.0, None))
 #: The 20 ms period of the 50 Hz loop, ms.
 PERIOD_MS = 20.0
 
@@ -92,17 +95,17 @@ def tick_figures(rows) -> dict:
 
 def format_table(rows) -> str:
     f = (lambda v, fmt: "-" if v is None else fmt.format(v))
-    head = (f"{'case':<11} {'robot':<20} {'outcome':<8} {'dist m':>6} {'cm/s':>5} {'tilt rms':>8} "
+    head = (f"{'case':<12} {'robot':<20} {'outcome':<8} {'dist m':>6} {'cm/s':>5} {'tilt rms':>8} "
             f"{'tilt max':>8} {'slip med':>8} {'slip max':>8} {'fell':>4} pass")
     out = [head, "-" * len(head)]
     for r in rows:
-        out.append(f"{r['case']:<11} {r['robot']:<20} {r['outcome']:<8} {r['distance_m']:>6.3f} "
+        out.append(f"{r['case']:<12} {r['robot']:<20} {r['outcome']:<8} {r['distance_m']:>6.3f} "
                    f"{100 * r['speed_m_s']:>5.2f} {f(r['true_tilt_rms_deg'], '{:>8.2f}')} "
                    f"{f(r['true_tilt_max_deg'], '{:>8.2f}')} {f(r['foot_slip_median_mm'], '{:>8.2f}')} "
                    f"{f(r['max_foot_slip_mm'], '{:>8.2f}')} {'yes' if r['fell'] else 'no':>4} "
                    f"{'yes' if passes(r) else 'no'}")
         if r["outcome"] != "done":
-            out.append(f"{'':<11} -> {r['message'][:150]}")
+            out.append(f"{'':<12} -> {r['message'][:150]}")
     t = tick_figures(rows)
     if t:
         out.append(f"tick cost (Python runner, {t['ticks']} ticks): median {t['median_ms']:.2f} ms, p99 "

@@ -127,8 +127,6 @@ def run_walk(args) -> int:
             started = True
         except HexoptError as exc:
             record_early_end(log, summary, "fault", str(exc))
-        except ValueError as exc:  # a walk the legs cannot make (WalkPlanError) before the runner
-            record_early_end(log, summary, "fault", str(exc))
         except KeyboardInterrupt:
             record_early_end(log, summary, "interrupted", "interrupted before the walk started")
         finally:
@@ -194,7 +192,7 @@ def _report(s, wall: float, log_path) -> None:
     f = (lambda v, fmt: "-" if v is None else fmt.format(v))
     print(f"  outcome:        {s.outcome} ({s.message})")
     print(f"  distance:       {s.distance_m:.3f} m at {100 * s.speed_m_s:.2f} cm/s (odometry {s.odometry_m:.3f} m, "
-          f"{s.strides:.1f} strides of {f(s.stride_mm, '{:.1f}')} mm)")
+          f"{s.strides:.1f} gait cycles, strides of {f(s.stride_mm, '{:.1f}')} mm)")
     print(f"  IMU attitude:   roll rms {f(s.roll_rms_deg, '{:.3f}')} pitch rms {f(s.pitch_rms_deg, '{:.3f}')} "
           f"max tilt {f(s.tilt_max_deg, '{:.3f}')} deg")
     if getattr(s, "true_tilt_rms_deg", None) is not None:

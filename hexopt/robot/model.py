@@ -25,8 +25,10 @@ Sections of a model file (see ``models/paper_hexapod.toml``, which documents eac
     :data:`hexopt.robot.servo.STANDARD_SERVO_STALL_TORQUE_NM`, the Hitec HS-311's 3.0 kg·cm
     at 4.8 V) and ``max_knee_load_fraction`` (the largest share of it a stance knee may be
     asked to carry when a leg is lifted, > 0; default 1.0: up to stall, where a real servo
-    already stops holding its position): :mod:`hexopt.robot.statics`. Leaving the table out
-    keeps the file's SHA-256 unchanged.
+    already stops holding its position): :mod:`hexopt.robot.statics`; ``speed_s_per_60deg``
+    (no-load transit time, s per 60°, > 0; default: none, the twin then uses its standard
+    servo's): what the as-built twin's servos run at (:func:`hexopt.sim.as_built.draw`). Leaving
+    the table out keeps the file's SHA-256 unchanged.
 ``[stance]``
     ``knee_deg`` and ``hip_deg``, one value per leg: the nominal stance.
 ``[legs.<NAME>]`` for NAME in LF, LM, LR, RF, RM, RR
@@ -110,6 +112,9 @@ class Model:
     #: Largest share of :attr:`stall_torque` a lift may put on a stance knee
     #: (``[servos] max_knee_load_fraction``).
     max_knee_load_fraction: float = DEFAULT_MAX_KNEE_LOAD_FRACTION
+    #: No-load transit time of every servo, s per 60° (``[servos] speed_s_per_60deg``); None:
+    #: not given (the twin's standard servo's).
+    servo_speed_s_per_60deg: float | None = None
 
     def __hash__(self) -> int:
         # The kinematics cache per-model results (functools.lru_cache): hashing every field on
@@ -280,7 +285,7 @@ def load_model(path: str | Path) -> Model:
     rot = _read_rotation(imu, "body_from_imu")
     imu_pos = tuple(x * 1e-3 for x in imu.vector("position_mm", 3))
     imu.done()
-    stall, load_fraction = _read_servos(top)
+    stall, load_fraction, speed = _read_servos(top)
 
     stance = top.sub("stance")
     stance_knee = _per_leg(stance.sub("knee_deg"))
@@ -302,20 +307,22 @@ def load_model(path: str | Path) -> Model:
                  legs=tuple(legs), body_mass=mass, body_size=tuple(x * 1e-3 for x in size),
                  imu_rotation_rows=rot, imu_position=imu_pos, com=com,
                  min_stability_margin=min_margin, stall_torque=stall,
-                 max_knee_load_fraction=load_fraction)
+                 max_knee_load_fraction=load_fraction, servo_speed_s_per_60deg=speed)
 
 
-def _read_servos(top: "_Reader") -> tuple[float, float]:
-    """The optional ``[servos]`` table: (stall torque N·m, largest knee load fraction)."""
+def _read_servos(top: "_Reader") -> tuple[float, float, float | None]:
+    """The optional ``[servos]`` table: (stall torque N·m, largest knee load fraction, no-load
+    s per 60° or None)."""
     if not top.has("servos"):
-        return STANDARD_SERVO_STALL_TORQUE_NM, DEFAULT_MAX_KNEE_LOAD_FRACTION
+        return STANDARD_SERVO_STALL_TORQUE_NM, DEFAULT_MAX_KNEE_LOAD_FRACTION, None
     r = top.sub("servos")
     stall = r.number("stall_torque_Nm", positive=True) if r.has("stall_torque_Nm") \
         else STANDARD_SERVO_STALL_TORQUE_NM
     fraction = r.number("max_knee_load_fraction", positive=True) if r.has("max_knee_load_fraction") \
         else DEFAULT_MAX_KNEE_LOAD_FRACTION
+    speed = r.number("speed_s_per_60deg", positive=True) if r.has("speed_s_per_60deg") else None
     r.done()
-    return stall, fraction
+    return stall, fraction, speed
 
 
 def _read_linkage(r: _Reader) -> lk.Linkage:

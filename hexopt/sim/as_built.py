@@ -432,11 +432,15 @@ def draw(model, build_seed: int | None, spec: AsBuiltSpec = AS_BUILT) -> AsBuilt
     Notes
     -----
     The servos get the model's stall torque (``[servos] stall_torque_Nm``: a model that
-    declares stronger servos is built with them); the rest of the servo (speed, band, play)
-    is the spec's.
+    declares stronger servos is built with them) and, when it gives one, its no-load speed
+    (``[servos] speed_s_per_60deg``); the rest of the servo (dead band, proportional band,
+    play) is the spec's.
     """
     if spec.stall_torque_nm != model.stall_torque:
         spec = replace(spec, stall_torque_nm=float(model.stall_torque))
+    speed = getattr(model, "servo_speed_s_per_60deg", None)
+    if speed is not None and spec.speed_s_per_60deg != speed:
+        spec = replace(spec, speed_s_per_60deg=float(speed))
     key = (model.path, model.sha256, build_seed, spec)
     if key not in _DRAWN:
         _DRAWN[key] = _draw(model, build_seed, spec)

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 #: Height-field grid spacing, m (the surface between grid points is MuJoCo's triangles: on
-#: the 2.3 m bend the chord error is ~0.1 µm; on the twist ~1e-5 m).
+#: the 2.3 m bend the chord error is h²/(8R) ≈ 1.4 µm; on the twist ~1e-5 m).
 GRID_M = 0.005
 
 

@@ -81,6 +81,8 @@ class WaveGait:
         """The gait that walks at ``speed_m_s`` with strides of ``stride_m``."""
         if not (math.isfinite(speed_m_s) and speed_m_s > 0):
             raise ValueError(f"speed: must be a finite speed > 0 m/s, got {speed_m_s!r}")
+        if not (math.isfinite(stride_m) and stride_m > 0):
+            raise ValueError(f"stride_m: must be a finite length > 0 m, got {stride_m!r}")
         duty = 1.0 - 1.0 / len(order)
         return cls(period_s=stride_m / (duty * speed_m_s), stride_m=stride_m, order=tuple(order))
 
@@ -99,22 +101,29 @@ class WaveGait:
         """The body's speed over the ground if no foot slips, m/s."""
         return self.stride_m / (self.duty * self.period_s)
 
+    def _slot(self, t: float) -> tuple[int, float]:
+        """The slot ``t`` falls in (whole swing times since the start; negative before it) and
+        how far into it, s: the one rule :meth:`phase` and :meth:`swinging` both use."""
+        slot = math.floor(t / self.swing_s)
+        return slot, t - slot * self.swing_s
+
     def phase(self, leg: str, t: float) -> LegPhase:
         """Where ``leg`` is at ``t`` s after the gait's start."""
-        k = self.order.index(leg)
-        u = t / self.period_s - k / len(self.order)  # cycles since this leg's first lift
-        cycle = math.floor(u)
-        psi = u - cycle
-        slot = 1.0 / len(self.order)
-        if psi < slot:
-            return LegPhase(True, psi / slot, cycle)
-        return LegPhase(False, (psi - slot) / (1.0 - slot), cycle)
+        n = len(self.order)
+        slot, into = self._slot(t)
+        m = slot - self.order.index(leg)  # slots since this leg's first lift
+        cycle = math.floor(m / n)
+        pos = m - cycle * n
+        frac = min(max(into / self.swing_s, 0.0), 1.0)
+        if pos == 0:
+            return LegPhase(True, frac, cycle)
+        return LegPhase(False, (pos - 1 + frac) / (n - 1), cycle)
 
     def swinging(self, t: float) -> str | None:
         """The leg in the air at ``t`` (None before the start)."""
         if t < 0:
             return None
-        return self.order[int(t / self.swing_s) % len(self.order)]
+        return self.order[self._slot(t)[0] % len(self.order)]
 
     def along(self, ph: LegPhase) -> float:
         """Where the foot is along the stride, m: +½ stride (forward) at touch-down, −½ at

@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from hexopt.errors import HexoptError
 from hexopt.robot import kinematics as kin
 from hexopt.stepping.geometry import knee_at_height
 
@@ -40,9 +41,9 @@ if TYPE_CHECKING:
     from hexopt.robot.model import Model
 
 
-class WalkPlanError(ValueError):
+class WalkPlanError(HexoptError, ValueError):
     """A walk the legs cannot make (a heading beyond the hips, a slope beyond the knees); the
-    message says which leg and limit."""
+    message says which leg and limit. An expected fault (one ``error:`` line from the CLI)."""
 
 
 def sweep_centre(model: "Model", heading: float, amplitude: float) -> float:

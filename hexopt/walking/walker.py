@@ -50,7 +50,7 @@ may have gone home, so no pose is trusted); the body tilting by more than ``max_
 robot fell (``fell`` in the summary).
 
 Figures (the summary, :class:`WalkSummary`): ``distance_m`` and ``speed_m_s`` — on a robot the
-gait's odometry (strides walked, no slip counted); on the twin the body's true displacement —,
+gait's odometry (its speed × the time walked, no slip counted); on the twin the body's true displacement —,
 ``roll_rms_deg``, ``pitch_rms_deg``, ``tilt_max_deg`` (the IMU's attitude over the walk),
 ``fell``, ``max_foot_slip_mm``, the tick's cost (``tick_ms_median`` / ``tick_ms_max``: the
 wall time of a tick — the IMU read, the trim, the gait, the closed forms, the limits, the Set
@@ -205,7 +205,8 @@ class WalkSummary(LevelSummary):
         The IMU's attitude (the filter's, the paper's roll and pitch) over the walk's ticks.
     fell : bool
     strides : float
-        Cycles walked (each leg swung once per cycle).
+        Cycles walked (each leg swung once per cycle; the body moves stride / duty = 6/5 of a
+        stride per cycle).
     heading_deg, body_height_mm, lift_mm, stride_mm, period_s : float or None
         The walk as planned.
     tick_ms_median, tick_ms_max : float or None
@@ -560,7 +561,8 @@ class WalkRunner(Runner):
         swinging = None
         self.feedforward, self._swing_error = {}, (np.zeros(3), 0.0)
         self._height_target = self.plane.offset
-        total = math.ceil(w.distance_m / g.stride_m * len(g.order))  # swings to make
+        # swings to make: the body moves speed * swing_s (stride / 5) per swing
+        total = math.ceil(w.distance_m / (g.speed_m_s * g.swing_s) - 1e-9)
         knees = self.knees.copy()
         slept = (lambda: 0.0) if self.sleep_meter is None else (lambda: self.sleep_meter.slept)
         wall_prev, slept_prev = time.perf_counter(), slept()
@@ -623,7 +625,7 @@ class WalkRunner(Runner):
             finally:
                 self.plane = base
             self._send_pose(knees, hips)
-            self.odometry = g.stride_m * min(t, total * g.swing_s) / g.period_s
+            self.odometry = g.speed_m_s * min(t, total * g.swing_s)
             s.odometry_m = self.odometry
             wall_done, slept_done = time.perf_counter(), slept()
             s.tick_ms.append(((wall_done - wall_prev) - (slept_done - slept_prev)) * 1e3)
@@ -651,7 +653,7 @@ class WalkRunner(Runner):
         if s.tick_ms:
             s.tick_ms_median, s.tick_ms_max = statistics.median(s.tick_ms), max(s.tick_ms)
         if self.gait is not None:
-            s.strides = s.odometry_m / self.gait.stride_m
+            s.strides = s.odometry_m / (self.gait.speed_m_s * self.gait.period_s)  # cycles
         s.distance_m = s.odometry_m
         if s.walk_s > 0:
             s.speed_m_s = s.distance_m / s.walk_s

@@ -1,0 +1,579 @@
+"""Walking (issue 14, ``hexopt walk``): the wave gait's timing, each leg's closed form on the
+ground plane, the log's extra columns, the ramp terrain against MuJoCo's own ray cast, walks on
+the twin (the HS-645MG knees on 5 deg, the paper's S3111 refused there and walking on the flat),
+and the command line in process."""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import itertools
+import json
+import math
+import subprocess
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from conftest import ROOT, one_error_line
+from hexopt.record import RunLog
+from hexopt.robot import kinematics as kin
+from hexopt.robot import tilt
+from hexopt.robot.model import load_model
+from hexopt.walking import legs as wl
+from hexopt.walking.gait import SWING_LIFT, WAVE_ORDER, LegPhase, WaveGait, swing_height, swing_progress
+
+S3111_MODEL = ROOT / "models" / "paper_hexapod.toml"
+HS645_MODEL = ROOT / "models" / "paper_hexapod_hs645mg.toml"
+AMPLITUDE = math.radians(20.0)  # WalkConfig's default half sweep
+LIFT_M = 0.012  # WalkConfig's default lift
+KNEE_MARGIN_M = 0.002  # WalkConfig's default knee margin
+
+
+@pytest.fixture(scope="module")
+def hs645():
+    """The paper's robot with HS-645MG knees (``hexopt walk``'s default model)."""
+    return load_model(HS645_MODEL)
+
+
+def gait() -> WaveGait:
+    """The gait ``hexopt walk`` times by default: 2 cm/s, the 37 mm stride of a 54 mm reach."""
+    return WaveGait.for_speed(0.02, 0.0371)
+
+
+def plane_normal(inclination: float, uphill: float) -> np.ndarray:
+    """Body-frame normal of a ground rising ``inclination`` rad towards body angle ``uphill``
+    (the body level)."""
+    return tilt.axis_angle([-math.sin(uphill), math.cos(uphill), 0.0], inclination) @ tilt.Z
+
+
+# -- 1. the gait ----------------------------------------------------------------------------
+
+
+def test_for_speed_gives_the_speed_back():
+    for speed, stride in ((0.02, 0.0371), (0.005, 0.02), (0.15, 0.05)):
+        g = WaveGait.for_speed(speed, stride)
+        assert g.speed_m_s == pytest.approx(speed, rel=1e-12)
+        assert g.duty == pytest.approx(5 / 6) and g.swing_s == pytest.approx(g.period_s / 6)
+        # independent: the body covers a stride per cycle
+        assert stride / g.period_s == pytest.approx(speed * 5 / 6, rel=1e-12)
+
+
+def _grid(g: WaveGait, cycles: int = 3, per_cycle: int = 600) -> np.ndarray:
+    """Sample times over ``cycles`` cycles, half a step off every slot boundary."""
+    return (np.arange(cycles * per_cycle) + 0.5) * g.period_s / per_cycle
+
+
+def test_exactly_one_leg_swings_and_it_is_swinging():
+    g = gait()
+    for t in _grid(g):
+        in_air = [leg for leg in g.order if g.phase(leg, float(t)).swing]
+        assert in_air == [g.swinging(float(t))], t
+    assert g.swinging(-1e-9) is None
+
+
+def test_one_leg_swings_at_the_exact_slot_boundaries():
+    g = gait()
+    for j in range(19):
+        t = j * g.swing_s
+        assert [leg for leg in g.order if g.phase(leg, t).swing] == [g.swinging(t)], (j, t)
+
+
+def test_each_leg_swings_once_a_period_for_a_sixth_of_it():
+    g = gait()
+    t = _grid(g)
+    dt = t[1] - t[0]
+    for k, leg in enumerate(g.order):
+        air = np.array([g.phase(leg, float(x)).swing for x in t])
+        starts = t[np.flatnonzero(np.diff(air.astype(int)) == 1) + 1]
+        starts = np.r_[t[0], starts] if air[0] else starts
+        runs = [len(list(grp)) for v, grp in itertools.groupby(air) if v]
+        assert len(runs) == 3, (leg, runs)  # once per period over 3 periods
+        for n in runs:
+            assert abs(n * dt - g.period_s / 6) <= dt, (leg, n * dt)
+        assert np.allclose(np.diff(starts), g.period_s, atol=dt), (leg, starts)
+        # the slot: leg k of the order lifts k sixths into the cycle
+        assert abs(starts[0] - k * g.period_s / 6) <= dt, (leg, starts[0])
+
+
+def test_along_ends():
+    g = gait()
+    half = 0.5 * g.stride_m
+    assert g.along(LegPhase(False, 0.0, 0)) == pytest.approx(half)  # touch-down: forward
+    assert g.along(LegPhase(False, 1.0, 0)) == pytest.approx(-half)  # lift-off: back
+    assert g.along(LegPhase(True, 0.0, 0)) == pytest.approx(-half)  # swing starts where stance ended
+    assert g.along(LegPhase(True, 1.0, 0)) == pytest.approx(half)  # and lands at the touch-down
+    # stance is the body's speed backwards: -stride over the stance's 5/6 of a period
+    ph0, ph1 = g.phase("LF", 0.5 * g.period_s), g.phase("LF", 0.5 * g.period_s + 0.01)
+    assert not ph0.swing and not ph1.swing
+    assert (g.along(ph1) - g.along(ph0)) / 0.01 == pytest.approx(-g.speed_m_s, rel=1e-9)
+
+
+@pytest.mark.parametrize("leg", WAVE_ORDER)
+def test_along_is_continuous_at_lift_off_and_touch_down(leg):
+    g = gait()
+    k = g.order.index(leg)
+    eps = 1e-9 * g.period_s
+    for cycle in range(3):
+        lift = (cycle + k / 6) * g.period_s
+        for boundary, expect in ((lift, -0.5 * g.stride_m), (lift + g.swing_s, 0.5 * g.stride_m)):
+            before, after = g.phase(leg, boundary - eps), g.phase(leg, boundary + eps)
+            assert before.swing != after.swing  # it is a boundary
+            assert g.along(before) == pytest.approx(expect, abs=1e-9)
+            assert g.along(after) == pytest.approx(expect, abs=1e-9)
+
+
+#: Fastest foot (m/s per m of stride and 1/s of period): the swing's smoothstep peaks at 1.5 over
+#: the middle 1 - 2 SWING_LIFT of a swing of period/6.
+SWING_SPEED_FACTOR = 1.5 / (1.0 - 2.0 * SWING_LIFT) * 6.0
+
+
+@settings(max_examples=300, deadline=None)
+@given(leg=st.sampled_from(WAVE_ORDER), t=st.floats(0.0, 3 * gait().period_s),
+       dt=st.floats(1e-9, 1e-2))
+def test_along_never_jumps(leg, t, dt):
+    """The foot's place along the stride is Lipschitz in time everywhere (slot boundaries and
+    cycle wraps included): at most the swing's peak speed."""
+    g = gait()
+    step = abs(g.along(g.phase(leg, t + dt)) - g.along(g.phase(leg, t)))
+    assert step <= SWING_SPEED_FACTOR * g.stride_m / g.period_s * dt * (1 + 1e-9) + 1e-12
+
+
+def test_swing_height_and_progress_profiles():
+    assert swing_height(0.0) == 0.0 and swing_height(1.0) == 0.0 and swing_height(0.5) == 1.0
+    assert swing_progress(0.0) == 0.0 and swing_progress(1.0) == 1.0 and swing_progress(0.5) == pytest.approx(0.5)
+    s = np.linspace(0, 1, 1001)
+    h = np.array([swing_height(x) for x in s])
+    p = np.array([swing_progress(x) for x in s])
+    assert np.all((h >= 0) & (h <= 1)) and np.all(np.diff(p) >= 0)
+    assert np.all(h[(s >= SWING_LIFT) & (s <= 1 - SWING_LIFT)] == 1.0)  # held at the top
+    assert np.all(p[s <= SWING_LIFT] == 0.0) and np.all(p[s >= 1 - SWING_LIFT] == 1.0)  # no slide near ground
+    assert np.allclose(h, h[::-1])  # the lowering mirrors the lift
+
+
+@pytest.mark.parametrize("make, field", [
+    (lambda: WaveGait(0.0, 0.03), "period_s"),
+    (lambda: WaveGait(-1.0, 0.03), "period_s"),
+    (lambda: WaveGait(math.nan, 0.03), "period_s"),
+    (lambda: WaveGait(math.inf, 0.03), "period_s"),
+    (lambda: WaveGait(2.0, 0.0), "stride_m"),
+    (lambda: WaveGait(2.0, math.nan), "stride_m"),
+    (lambda: WaveGait(2.0, 0.03, ("LR", "LR", "LM")), "order"),
+    (lambda: WaveGait(2.0, 0.03, ("LR",)), "order"),
+    (lambda: WaveGait.for_speed(0.0, 0.03), "speed"),
+    (lambda: WaveGait.for_speed(math.nan, 0.03), "speed"),
+    (lambda: WaveGait.for_speed(0.02, -0.03), "stride_m"),
+], ids=["period-0", "period-neg", "period-nan", "period-inf", "stride-0", "stride-nan",
+        "order-repeat", "order-one", "speed-0", "speed-nan", "for-speed-stride-neg"])
+def test_invalid_gait_arguments(make, field):
+    with pytest.raises(ValueError, match=field):
+        make()
+
+
+# -- 2. each leg's closed form ----------------------------------------------------------------
+
+HEADINGS_DEG = [0.0, 15.0, -15.0, 180.0, 165.0]
+ALONG_M = [-0.018, -0.009, 0.0, 0.009, 0.018]
+
+
+def _along_coordinate(model, name, knee, hip, heading) -> float:
+    """Forward kinematics: the tip's coordinate along (cos h, sin h) from its hip, m."""
+    tip = np.asarray(kin.foot_position(model, name, float(knee), float(hip)), float)
+    return float((tip - np.asarray(model.leg(name).hip_position, float)) @ [math.cos(heading), math.sin(heading), 0])
+
+
+@pytest.mark.parametrize("heading_deg", HEADINGS_DEG, ids=[f"heading{h:g}" for h in HEADINGS_DEG])
+def test_hip_for_along_matches_forward_kinematics(hs645, heading_deg):
+    """The asin formula is exact for the reach of the knee it is given."""
+    h = math.radians(heading_deg)
+    centre = wl.sweep_centre(hs645, h, AMPLITUDE)
+    for leg in hs645.legs:
+        for knee in (math.radians(45.0), math.radians(60.0), math.radians(80.0)):
+            a0 = _along_coordinate(hs645, leg.name, knee, centre, h)
+            for along in ALONG_M:
+                hip = wl.hip_for_along(hs645, leg.name, knee, h, along)
+                got = _along_coordinate(hs645, leg.name, knee, hip, h) - a0
+                assert got == pytest.approx(along, abs=1e-12), (leg.name, knee, along)
+
+
+@pytest.mark.parametrize("heading_deg", HEADINGS_DEG, ids=[f"heading{h:g}" for h in HEADINGS_DEG])
+@pytest.mark.parametrize("inclination_deg", [0.0, 5.0], ids=["flat", "5deg"])
+def test_leg_pose_puts_the_tip_on_the_plane_at_its_place_along(hs645, heading_deg, inclination_deg):
+    h = math.radians(heading_deg)
+    centre = wl.sweep_centre(hs645, h, AMPLITUDE)
+    n = plane_normal(math.radians(inclination_deg), h)  # walking uphill
+    lo, hi = wl.height_window(hs645, n, centre, AMPLITUDE, LIFT_M, KNEE_MARGIN_M)
+    assert lo < hi
+    plane = wl.Plane(n, 0.5 * (lo + hi))
+    stance_knee = float(hs645.stance()[0][0])
+    for leg in hs645.legs:
+        for along in ALONG_M:
+            knee, hip, ok = wl.leg_pose(hs645, leg.name, h, along, plane, stance_knee)
+            assert ok
+            tip = np.asarray(kin.foot_position(hs645, leg.name, knee, hip), float)
+            assert abs(n @ tip - plane.offset) < 1e-9, (leg.name, along)
+            # from the stance knee the hip uses a reach one pass old: off by a·Δρ/ρ (tens of µm)
+            first = (_along_coordinate(hs645, leg.name, knee, hip, h)
+                     - _along_coordinate(hs645, leg.name, knee, centre, h))
+            assert first == pytest.approx(along, abs=5e-5), (leg.name, along)
+            # from the last knee (as the walker calls it tick after tick) the passes converge
+            knee, hip, ok = wl.leg_pose(hs645, leg.name, h, along, plane, knee)
+            tip = np.asarray(kin.foot_position(hs645, leg.name, knee, hip), float)
+            assert ok and abs(n @ tip - plane.offset) < 1e-9
+            got = (_along_coordinate(hs645, leg.name, knee, hip, h)
+                   - _along_coordinate(hs645, leg.name, knee, centre, h))
+            assert got == pytest.approx(along, abs=1e-7), (leg.name, along)
+
+
+@pytest.mark.parametrize("heading_deg, amplitude_deg", [(45.0, 20.0), (-45.0, 20.0), (60.0, 20.0), (0.0, 45.0)],
+                         ids=["45", "-45", "60", "amplitude-45"])
+def test_sweep_centre_refuses_a_sweep_beyond_the_hips(hs645, heading_deg, amplitude_deg):
+    with pytest.raises(wl.WalkPlanError, match=r"(LF|LM|LR|RF|RM|RR)'s hip") as info:
+        wl.sweep_centre(hs645, math.radians(heading_deg), math.radians(amplitude_deg))
+    assert "-40..40 deg" in str(info.value)
+
+
+@pytest.mark.parametrize("heading_deg, centre_deg", [(0.0, 0.0), (20.0, 20.0), (-20.0, -20.0), (180.0, 0.0),
+                                                     (160.0, -20.0)],
+                         ids=["0", "20", "-20", "180", "160"])
+def test_sweep_centre_within_the_hips(hs645, heading_deg, centre_deg):
+    assert math.degrees(wl.sweep_centre(hs645, math.radians(heading_deg), AMPLITUDE)) == pytest.approx(centre_deg)
+
+
+@pytest.mark.parametrize("inclination_deg, window", [(0.0, True), (5.0, True), (20.0, False)],
+                         ids=["flat", "5deg", "20deg"])
+def test_height_window(hs645, inclination_deg, window):
+    n = plane_normal(math.radians(inclination_deg), 0.0)
+    lo, hi = wl.height_window(hs645, n, 0.0, AMPLITUDE, LIFT_M, KNEE_MARGIN_M)
+    assert (lo < hi) is window, (lo, hi)
+    if window:  # independent: at the middle height every leg reaches the plane over its sweep
+        plane = wl.Plane(n, 0.5 * (lo + hi))
+        for leg in hs645.legs:
+            for phi in np.linspace(-AMPLITUDE, AMPLITUDE, 5):
+                for c in (plane.offset, plane.offset + LIFT_M):
+                    assert wl.knee_at_height(hs645, leg.name, float(phi), n, c)[1], (leg.name, phi, c)
+
+
+# -- 3. the log's extra columns ---------------------------------------------------------------
+
+
+def test_runlog_extra_columns(tmp_path, model):
+    path = tmp_path / "walk.csv"
+    log = RunLog(path, model.leg_names, columns=("gait_phase", "odometry_m", "body_x_m"))
+    count = iter(range(100))
+    log.set_source("gait_phase", lambda: "walk")
+    log.set_source("odometry_m", lambda: 0.1 * next(count) + 1.0 / 3.0)
+    log.set_source("no_such_column", lambda: pytest.fail("an unknown column's source is never called"))
+    knees, hips = model.stance()
+    for i in range(3):
+        log.write(0.01 * i, 0.0, 0.0, 0, knees, hips, "sample")
+    log.close()
+    with open(path, newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        rows = list(reader)
+    assert header[-3:] == ["gait_phase", "odometry_m", "body_x_m"] and "no_such_column" not in header
+    assert header[:len(log.header) - 3] == log.header[:-3] and header[-4] == "detail"
+    assert all(len(r) == len(header) for r in rows)
+    col = {name: [r[header.index(name)] for r in rows] for name in header[-3:]}
+    assert col["gait_phase"] == ["walk"] * 3
+    assert col["odometry_m"] == ["0.33333", "0.43333", "0.53333"]  # a float: 5 decimals, each row its own
+    assert col["body_x_m"] == [""] * 3  # no source yet
+
+
+# -- 4. the ramp terrain against MuJoCo -------------------------------------------------------
+
+#: World points (x, y) beside the robot (|y| >= 0.25: a ray there hits only the ground), in the
+#: flat start (s < 0.3 m), the transition (0.3..0.5 m; two at the middle of a grid cell, where
+#: the triangles are furthest from the surface) and the full slope.
+FLAT_XY = [(0.1, 0.4), (0.25, -0.4), (-0.3, 0.3)]
+TRANSITION_XY = [(0.3525, 0.4025), (0.4, -0.3), (0.4725, 0.2525), (0.45, -0.45)]
+SLOPE_XY = [(0.6, 0.4), (0.95, -0.45), (1.3, 0.25)]
+
+
+def _ramp(yaw_deg):
+    from hexopt.sim.terrain import Ramp
+
+    return Ramp.for_walk(math.radians(5.0), math.radians(yaw_deg), 0.0, 1.0)
+
+
+@pytest.mark.sim
+@pytest.mark.parametrize("yaw_deg", [0.0, 90.0], ids=["up", "across"])
+def test_ramp_height_matches_mujoco_ray(hs645, yaw_deg):
+    mujoco = pytest.importorskip("mujoco")
+    from hexopt.sim import Twin
+    from hexopt.sim.terrain import GRID_M
+
+    ramp = _ramp(yaw_deg)
+    # On the planar parts the triangles are the surface (float32 data: ~1e-8 m); in the
+    # transition a triangle's error is at most |Hessian| h²/4 (the twist is bilinear,
+    # curvature tan i / transition).
+    planar_tol = 1e-7
+    bend_tol = math.tan(ramp.inclination) / ramp.transition_m * GRID_M ** 2 / 4 + planar_tol
+    with Twin(hs645, inclination=0.0, yaw=math.radians(yaw_deg), terrain=ramp) as twin:
+        m, d = twin.mj_model, twin.mj_data
+        ground = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "ground")
+        for xy, tol in ([(p, planar_tol) for p in FLAT_XY + SLOPE_XY] + [(p, bend_tol) for p in TRANSITION_XY]):
+            hit = np.zeros(1, np.int32)
+            dist = mujoco.mj_ray(m, d, np.array([*xy, 1.0]), np.array([0.0, 0.0, -1.0]), None, 1, -1, hit)
+            assert hit[0] == ground, xy
+            assert 1.0 - dist == pytest.approx(float(ramp.height(*xy)), abs=tol), xy
+    # the ray test can fail: the slope is there, not flat, in the transition and beyond
+    assert all(abs(float(ramp.height(*xy))) > 1e-4 for xy in TRANSITION_XY[1:] + SLOPE_XY)
+
+
+@pytest.mark.parametrize("yaw_deg", [0.0, 90.0, 30.0], ids=["up", "across", "yaw30"])
+def test_ramp_normals_are_the_height_gradient(yaw_deg):
+    ramp = _ramp(yaw_deg)
+    pts = np.array([(*xy, 0.0) for xy in FLAT_XY + TRANSITION_XY + SLOPE_XY])
+    e = 1e-6
+    gx = (ramp.height(pts[:, 0] + e, pts[:, 1]) - ramp.height(pts[:, 0] - e, pts[:, 1])) / (2 * e)
+    gy = (ramp.height(pts[:, 0], pts[:, 1] + e) - ramp.height(pts[:, 0], pts[:, 1] - e)) / (2 * e)
+    fd = np.column_stack([-gx, -gy, np.ones(len(pts))])
+    fd /= np.linalg.norm(fd, axis=1)[:, None]
+    assert np.allclose(ramp.normals(pts), fd, atol=1e-8)
+
+
+@pytest.mark.parametrize("yaw_deg", [0.0, 90.0, 30.0], ids=["up", "across", "yaw30"])
+def test_ramp_is_flat_then_the_full_slope(yaw_deg):
+    ramp = _ramp(yaw_deg)
+    i = math.radians(5.0)
+    uphill = np.array([math.cos(-math.radians(yaw_deg)), math.sin(-math.radians(yaw_deg))])
+    s = np.array([-0.4, 0.0, 0.15, 0.299])
+    for q in (-0.3, 0.0, 0.3):
+        assert np.all(ramp.height(s, q) == 0.0)
+        assert np.allclose(ramp.normals(np.column_stack([s, np.full(4, q), np.zeros(4)])), [0, 0, 1], atol=0)
+    e = 1e-6
+    for x, y in [(0.51, 0.2), (0.8, -0.3), (1.4, 0.0)]:
+        grad = np.array([(ramp.height(x + e, y) - ramp.height(x - e, y)) / (2 * e),
+                         (ramp.height(x, y + e) - ramp.height(x, y - e)) / (2 * e)])
+        assert np.allclose(grad, math.tan(i) * uphill, atol=1e-9), (x, y, grad)
+        n = ramp.normals([[x, y, 0.0]])[0]
+        assert tilt.angle_between(n, tilt.Z) == pytest.approx(i, abs=1e-12)
+
+
+# -- 5. walks on the twin ---------------------------------------------------------------------
+
+
+def _walk(model, inclination_deg, tmp_path, distance_m=0.1):
+    pytest.importorskip("mujoco")
+    from hexopt.sim.walk_run import walk_on_twin
+    from hexopt.walking.walker import WalkConfig
+
+    log = tmp_path / "walk.csv"
+    run = walk_on_twin(model, inclination=math.radians(inclination_deg), yaw=0.0,
+                       walk=WalkConfig(distance_m=distance_m), ideal=True, log_path=str(log))
+    with open(log, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return run, rows
+
+
+@pytest.fixture(scope="module")
+def hs645_walk(hs645, tmp_path_factory):
+    """0.1 m up 5 deg, the HS-645MG robot as drawn."""
+    return _walk(hs645, 5.0, tmp_path_factory.mktemp("walk"))
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+def test_hs645_walks_up_5deg_level(hs645_walk):
+    run, _ = hs645_walk
+    s = run.summary
+    assert s.outcome == "done", s.message
+    assert s.success and not s.fell and not s.body_touched_ground
+    assert s.true_tilt_max_deg <= 1.5 and s.true_tilt_rms_deg <= 0.5, (s.true_tilt_max_deg, s.true_tilt_rms_deg)
+    assert s.distance_m > 0.08, s.distance_m
+    assert s.foot_slip_median_mm <= 5.0, s.foot_slip_median_mm
+    assert s.max_foot_slip_mm >= s.foot_slip_median_mm
+    # independent of the summary: the truth trace moved the body uphill (world +x at yaw 0)
+    assert run.truth["x"][-1] - run.truth["x"][0] > 0.08
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+def test_hs645_walk_log_swings_one_leg_at_a_time(hs645_walk):
+    run, rows = hs645_walk
+    s = run.summary
+    assert {"gait_phase", "swing_leg", "odometry_m", "body_x_m", "body_y_m", "body_z_m"} <= set(rows[0])
+    phases = [k for k, _ in itertools.groupby(r["gait_phase"] for r in rows)]
+    assert phases == ["stand", "level", "place", "walk", "end"], phases
+    walking = [r for r in rows if r["event"] == "sample" and r["gait_phase"] == "walk"]
+    runs = [(leg, [float(r["t_s"]) for r in grp])
+            for leg, grp in itertools.groupby(walking, key=lambda r: r["swing_leg"])]
+    stride_m = s.stride_mm / 1e3
+    # a cycle moves the body stride / duty (the foot's stride is walked in 5/6 of it), so a
+    # swing slot moves it stride / 5
+    per_swing = stride_m / 5
+    swings = math.ceil(0.1 / per_swing - 1e-9)
+    legs = [leg for leg, _ in runs]
+    # a leg in the air only as one run per slot, in the wave order, "" only before the first
+    # tick and after the last landing
+    assert legs[0] == "" and legs[-1] == "" and "" not in legs[1:-1], legs
+    assert legs[1:-1] == [WAVE_ORDER[i % 6] for i in range(swings)], legs
+    sample_s, tick_s = 0.01, 0.02  # the twin's IMU at 100 Hz, the walk's 50 Hz tick
+    for leg, t in runs[1:-1]:
+        assert abs(len(t) * sample_s - s.period_s / 6) <= tick_s, (leg, len(t))
+    odometry = [float(r["odometry_m"]) for r in walking]
+    assert np.all(np.diff(odometry) >= 0)
+    assert odometry[-1] == pytest.approx(swings * per_swing, abs=1e-5)
+    x = np.array([float(r["body_x_m"]) for r in walking])
+    y = np.array([float(r["body_y_m"]) for r in walking])
+    # the odometry against the twin's truth: the body went as far as the gait says, give or
+    # take the feet's slip (a few mm a stride) and the swing in flight at each end
+    assert math.hypot(x[-1] - x[0], y[-1] - y[0]) == pytest.approx(odometry[-1], rel=0.15)
+
+
+@pytest.fixture
+def sent_targets(monkeypatch):
+    """Every target the Maestro driver is asked to send (any of its Set Target calls)."""
+    from hexopt.servo import Maestro
+
+    sent = []
+    for name in ("set_target", "set_target_us", "set_targets", "set_targets_us", "set_multiple_targets",
+                 "go_home"):
+        real = getattr(Maestro, name)
+        monkeypatch.setattr(Maestro, name, lambda self, *a, _real=real, _name=name, **k:
+                            (sent.append((_name, a)), _real(self, *a, **k))[1])
+    return sent
+
+
+@pytest.mark.sim
+def test_s3111_refused_on_5deg_before_anything_moves(tmp_path, sent_targets):
+    run, rows = _walk(load_model(S3111_MODEL), 5.0, tmp_path)
+    s = run.summary
+    assert s.outcome == "fault" and not s.success
+    assert "stall torque" in s.message and "knee" in s.message, s.message
+    assert "refused before anything moves" in s.message
+    assert sent_targets == []
+    assert not any(r["gait_phase"] in ("level", "place", "walk") for r in rows)
+    assert [r["event"] for r in rows][-2:] == ["fault", "end"]
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+def test_s3111_walks_on_the_flat(tmp_path, sent_targets):
+    run, rows = _walk(load_model(S3111_MODEL), 0.0, tmp_path)
+    s = run.summary
+    assert s.outcome == "done", s.message
+    assert not s.fell and s.distance_m > 0.08
+    assert sent_targets  # the check above can fail
+    assert any(r["gait_phase"] == "walk" for r in rows)
+
+
+# -- 6. the command line ----------------------------------------------------------------------
+
+
+def hexopt_cli(*args) -> subprocess.CompletedProcess:
+    """``hexopt ARGS`` in process from the repository root: exit code, stdout and stderr."""
+    from hexopt.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.chdir(ROOT), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main([str(a) for a in args])
+        except SystemExit as exc:  # argparse: --help, a bad argument
+            code = exc.code
+    return subprocess.CompletedProcess(["hexopt", *args], code, out.getvalue(), err.getvalue())
+
+
+#: The figures ``hexopt walk --summary`` must carry (issue 14).
+SUMMARY_KEYS = {"distance_m", "speed_m_s", "roll_rms_deg", "pitch_rms_deg", "tilt_max_deg", "fell",
+                "max_foot_slip_mm", "true_tilt_rms_deg", "true_tilt_max_deg"}
+
+
+@pytest.fixture(scope="module")
+def cli_walk(tmp_path_factory):
+    """``hexopt walk --sim --ideal --distance 0.05`` (default model and slope): (result, summary
+    path, log path)."""
+    pytest.importorskip("mujoco")
+    d = tmp_path_factory.mktemp("cli-walk")
+    summary, log = d / "walk.json", d / "walk.csv"
+    r = hexopt_cli("walk", "--sim", "--ideal", "--distance", "0.05", "--summary", summary, "--log", log)
+    return r, summary, log
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+def test_cli_walk_on_the_twin(cli_walk):
+    r, summary, log = cli_walk
+    assert r.returncode == 0 and r.stderr == "", r.stdout + r.stderr
+    doc = json.loads(summary.read_text())
+    assert SUMMARY_KEYS <= set(doc), SUMMARY_KEYS - set(doc)
+    assert doc["outcome"] == "done" and doc["fell"] is False
+    assert all(doc[k] is not None for k in SUMMARY_KEYS)
+    assert doc["distance_m"] > 0.04
+    with open(log, newline="") as f:
+        assert any(row["gait_phase"] == "walk" for row in csv.DictReader(f))
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+def test_cli_plot_of_a_walk_log(cli_walk, tmp_path):
+    pytest.importorskip("matplotlib")
+    _, _, log = cli_walk
+    png = tmp_path / "walk.png"
+    r = hexopt_cli("plot", log, "-o", png)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.sim
+def test_cli_heading_beyond_the_hips(tmp_path):
+    pytest.importorskip("mujoco")
+    summary = tmp_path / "walk.json"
+    r = hexopt_cli("walk", "--sim", "--ideal", "--heading", "60", "--distance", "0.05", "--summary", summary)
+    one_error_line(r, "hip", "heading 60.0 deg")
+    assert json.loads(summary.read_text())["outcome"] == "fault"
+
+
+@pytest.mark.sim
+def test_cli_heading_beyond_the_hips_log_ends_with_the_fault(tmp_path):
+    """A walk the legs cannot make is an expected fault of the runner (WalkPlanError is a
+    HexoptError): the log ends with its ``fault`` row and an ``end`` row saying so."""
+    pytest.importorskip("mujoco")
+    log = tmp_path / "walk.csv"
+    hexopt_cli("walk", "--sim", "--ideal", "--heading", "60", "--distance", "0.05", "--log", log)
+    with open(log, newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["event"] for r in rows][-2:] == ["fault", "end"]
+    assert rows[-1]["detail"] == "fault"
+
+
+@pytest.mark.sim
+def test_cli_s3111_on_5deg_is_refused(tmp_path):
+    pytest.importorskip("mujoco")
+    summary, log = tmp_path / "walk.json", tmp_path / "walk.csv"
+    r = hexopt_cli("walk", "--sim", "--ideal", "--model", "models/paper_hexapod.toml", "--distance", "0.05",
+                   "--summary", summary, "--log", log)
+    one_error_line(r, "stall torque", "knee")
+    doc = json.loads(summary.read_text())
+    assert doc["outcome"] == "fault" and "stall torque" in doc["message"]
+    with open(log, newline="") as f:
+        events = [row["event"] for row in csv.DictReader(f)]
+    assert events[-2:] == ["fault", "end"]
+
+
+def test_cli_terrain_needs_sim():
+    r = hexopt_cli("walk", "--port", "/dev/null", "--terrain", "ramp", "--distance", "0.05")
+    one_error_line(r, "--terrain", "--sim")
+
+
+def test_cli_walk_help():
+    r = hexopt_cli("walk", "--help")
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+    assert "usage: hexopt walk" in r.stdout and "--heading" in r.stdout
+
+
+def test_robot_path_of_walking_loads_no_simulator_plotting_or_casadi():
+    """``hexopt walk --port`` runs on the robot's numpy/pyserial/smbus2 install."""
+    from test_layers import _import_with_blocked
+
+    modules = ["hexopt.walking.gait", "hexopt.walking.legs", "hexopt.walking.walker", "hexopt.cli.walk"]
+    r = _import_with_blocked(modules, ["casadi", "mujoco", "matplotlib", "hexopt.sim", "hexopt.plotting",
+                                       "hexopt.emulators"],
+                             then="from hexopt.cli import build_parser\nbuild_parser().parse_args(['walk', "
+                                  "'--port', '/dev/null'])\n")
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr
