@@ -46,8 +46,8 @@ def gait() -> WaveGait:
 
 def plane_normal(inclination: float, uphill: float) -> np.ndarray:
     """Body-frame normal of a ground rising ``inclination`` rad towards body angle ``uphill``
-    (the body level)."""
-    return tilt.axis_angle([-math.sin(uphill), math.cos(uphill), 0.0], inclination) @ tilt.Z
+    (the body level): the normal leans away from the uphill direction."""
+    return tilt.axis_angle([math.sin(uphill), -math.cos(uphill), 0.0], inclination) @ tilt.Z
 
 
 # -- 1. the gait ----------------------------------------------------------------------------
@@ -355,6 +355,24 @@ def test_ramp_is_flat_then_the_full_slope(yaw_deg):
         assert tilt.angle_between(n, tilt.Z) == pytest.approx(i, abs=1e-12)
 
 
+@pytest.mark.parametrize("yaw_deg", [0.0, 45.0, 90.0, 150.0], ids=["yaw0", "yaw45", "yaw90", "yaw150"])
+@pytest.mark.parametrize("lift_m", [LIFT_M, 0.005], ids=["lift12", "lift5"])
+def test_steepest_walkable_is_the_edge_of_the_height_window(hs645, yaw_deg, lift_m):
+    """At the slope steepest_walkable returns the window leaves the lift, 0.05 deg steeper it
+    does not; the ground normal it uses is the slope's (independently: the plane_normal of a
+    ground rising at body angle -yaw), and the envelope is symmetric about the fall line."""
+    yaw = math.radians(yaw_deg)
+    steepest = wl.steepest_walkable(hs645, yaw, lift_m, amplitude=AMPLITUDE, margin=KNEE_MARGIN_M)
+    assert 0.0 < steepest < math.radians(30.0)
+    for incl, fits in ((steepest, True), (steepest + math.radians(0.05), False)):
+        n = plane_normal(incl, -yaw)
+        assert np.allclose(n, wl.level_ground_normal(incl, yaw), atol=1e-12)
+        lo, hi = wl.height_window(hs645, n, 0.0, AMPLITUDE, 0.0, KNEE_MARGIN_M)
+        assert (hi - lo >= lift_m) == fits, (math.degrees(incl), hi - lo)
+    mirrored = wl.steepest_walkable(hs645, -yaw, lift_m, amplitude=AMPLITUDE, margin=KNEE_MARGIN_M)
+    assert mirrored == pytest.approx(steepest, abs=2e-4)
+
+
 # -- 5. walks on the twin ---------------------------------------------------------------------
 
 
@@ -450,6 +468,40 @@ def test_s3111_refused_on_5deg_before_anything_moves(tmp_path, sent_targets):
     assert sent_targets == []
     assert not any(r["gait_phase"] in ("level", "place", "walk") for r in rows)
     assert [r["event"] for r in rows][-2:] == ["fault", "end"]
+
+
+@pytest.mark.sim
+def test_a_walk_below_the_stability_margin_is_refused_before_anything_moves(tmp_path, sent_targets):
+    """A model whose [body] min_stability_margin_mm no five-foot stance keeps: the dry run
+    refuses the first lift, naming the leg, the model key and the weakest edge; nothing is
+    sent to the Maestro and no leg moved."""
+    text = HS645_MODEL.read_text().replace("[body]\n", "[body]\nmin_stability_margin_mm = 150.0\n", 1)
+    assert "min_stability_margin_mm = 150.0" in text
+    path = tmp_path / "strict.toml"
+    path.write_text(text)
+    run, rows = _walk(load_model(path), 0.0, tmp_path)
+    s = run.summary
+    assert s.outcome == "fault", s.message
+    assert s.message.startswith("lifting LR: the walk is refused before anything moves"), s.message
+    assert "min_stability_margin_mm" in s.message and "weakest edge" in s.message
+    assert sent_targets == []
+    assert not any(r["gait_phase"] in ("level", "place", "walk") for r in rows)
+
+
+@pytest.mark.sim
+def test_beyond_the_walking_envelope_the_walk_is_refused_naming_the_knees(hs645, tmp_path, sent_targets):
+    """7.6 deg at yaw 45 (the walking envelope: 6.7 deg there with the least clearance): the
+    plan finds no body height that leaves a foot the least clearance; nothing moves."""
+    pytest.importorskip("mujoco")
+    from hexopt.sim.walk_run import walk_on_twin
+    from hexopt.walking.walker import WalkConfig
+
+    assert wl.steepest_walkable(hs645, math.radians(45), 0.005) < math.radians(7.6)
+    run = walk_on_twin(hs645, inclination=math.radians(7.6), yaw=math.radians(45),
+                       walk=WalkConfig(distance_m=0.05), ideal=True, log_path=str(tmp_path / "w.csv"))
+    s = run.summary
+    assert s.outcome == "fault" and "slope too steep to walk at this heading" in s.message, s.message
+    assert sent_targets == []
 
 
 @pytest.mark.sim

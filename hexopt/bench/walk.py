@@ -6,12 +6,17 @@ Cases, each a 1 m walk (``--distance``) on the twin behind the real drivers::
     ramp               0.3 m flat, 0.2 m of transition, then 5° (up: yaw 0)
     ramp across        the same walked across the slope (yaw 90): the transition is a twist
     7.6 up/across/down the paper's slope: how far it gets and what stops it
+    7.6 yaw 45         ... and at the diagonal, beyond the walking envelope (below)
     S3111 flat, 5 up   the paper's own servos (models/paper_hexapod.toml) on flat ground and 5°
 
 on the robot as built with its calibration (build seed 0, the calibration cached like the
 levelling benchmark's: :func:`hexopt.bench.twin.calibration_path`) and as drawn. The targets
 (:data:`TARGETS`): speed ≥ 1.5 cm/s, true tilt rms ≤ 0.5° and max ≤ 1.5°, never falling, foot
 slip ≤ 5 mm per stride (median over every stance). Figures, not tests: nothing asserts.
+
+**The walking envelope.** The steepest slope the body can walk level on, per yaw, from the
+knees' stroke alone (:func:`hexopt.walking.legs.steepest_walkable`: the height window leaves
+the full 12 mm lift, or the least 5 mm clearance), printed after the table.
 
 **The control loop's cost.** Every tick of every run records its wall time from the IMU
 samples in hand to the last Set Target written (the trim, the gait, each leg's closed form,
@@ -29,6 +34,8 @@ import json
 import math
 import statistics
 
+import numpy as np
+
 from hexopt.bench.twin import AS_DRAWN, CALIBRATED, _map, calibrate_build, calibration_path
 
 #: The targets of issue 14 (twin).
@@ -41,7 +48,8 @@ CASES = (("up", WALK_MODEL, 5.0, 0.0, None), ("across", WALK_MODEL, 5.0, 90.0, N
          ("down", WALK_MODEL, 5.0, 180.0, None), ("ramp", WALK_MODEL, 5.0, 0.0, "ramp"),
          ("ramp across", WALK_MODEL, 5.0, 90.0, "ramp"),
          ("7.6 up", WALK_MODEL, 7.6, 0.0, None), ("7.6 across", WALK_MODEL, 7.6, 90.0, None),
-         ("7.6 down", WALK_MODEL, 7.6, 180.0, None), ("S3111 flat", S3111_MODEL, 0.0, 0.0, None),
+         ("7.6 down", WALK_MODEL, 7.6, 180.0, None), ("7.6 yaw 45", WALK_MODEL, 7.6, 45.0, None),
+         ("S3111 flat", S3111_MODEL, 0.0, 0.0, None),
          ("S3111 5 up", S3111_MODEL, 5.0, 0.0, None))
 #: The 20 ms period of the 50 Hz loop, ms.
 PERIOD_MS = 20.0
@@ -91,6 +99,31 @@ def tick_figures(rows) -> dict:
     p99 = ticks[min(len(ticks) - 1, int(0.99 * len(ticks)))]
     return {"ticks": len(ticks), "median_ms": statistics.median(ticks), "p99_ms": p99, "max_ms": ticks[-1],
             "period_ms": PERIOD_MS, "median_share_of_period": statistics.median(ticks) / PERIOD_MS}
+
+
+def walking_envelope(model_path: str = WALK_MODEL, step_deg: float = 15.0) -> dict:
+    """``{yaw deg: (steepest with the full lift, with the least clearance) deg}`` over 0..180°
+    (the envelope is symmetric about the fall line)."""
+    from hexopt.robot.model import load_model
+    from hexopt.stepping.step import StepConfig
+    from hexopt.walking import legs
+    from hexopt.walking.walker import WalkConfig
+
+    model, w = load_model(model_path), WalkConfig()
+    out = {}
+    for yaw in np.arange(0.0, 180.0 + 1e-9, step_deg):
+        out[float(yaw)] = tuple(math.degrees(legs.steepest_walkable(model, math.radians(yaw), lift,
+                                                                    amplitude=w.amplitude, margin=w.knee_margin_m))
+                                for lift in (w.lift_m, StepConfig().min_clearance_m))
+    return out
+
+
+def format_envelope(env: dict) -> str:
+    yaws = list(env)
+    return "\n".join(["walking envelope (steepest level walk, deg):",
+                      "  yaw (deg)       " + " ".join(f"{y:>5.0f}" for y in yaws),
+                      "  12 mm lift      " + " ".join(f"{env[y][0]:>5.2f}" for y in yaws),
+                      "  5 mm clearance  " + " ".join(f"{env[y][1]:>5.2f}" for y in yaws)])
 
 
 def format_table(rows) -> str:
@@ -150,9 +183,11 @@ def run(args) -> int:
             for robot in robots for name, m, slope, yaw, terrain in cases]
     rows = _map(walk_run, jobs, args.jobs, progress=lambda msg: print(msg, flush=True), what="walks")
     print(format_table(rows))
+    env = walking_envelope()
+    print(format_envelope(env))
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"targets": TARGETS, "ticks": tick_figures(rows),
+            json.dump({"targets": TARGETS, "ticks": tick_figures(rows), "walking_envelope_deg": env,
                        "rows": [{k: v for k, v in r.items() if k != "tick_ms"} for r in rows]}, f, indent=1)
         print(f"wrote {args.json}")
     return 0

@@ -130,3 +130,34 @@ def height_window(model: "Model", normal, centre: float, amplitude: float, lift:
             lo = max(lo, min(h) + margin)
             hi = min(hi, max(h) - margin - lift)
     return lo, hi
+
+
+def level_ground_normal(inclination: float, yaw: float) -> np.ndarray:
+    """The ground's normal in the body frame of a level body standing on a plane slope of
+    ``inclination`` at ``yaw`` (heading from uphill, CCW; rad): the convention of
+    :func:`hexopt.robot.tilt.up_on_slope`."""
+    from hexopt.robot import tilt
+
+    up = tilt.up_on_slope(inclination, yaw)  # gravity-up with the feet's plane as body z
+    return tilt.rotation_between(up, tilt.Z) @ tilt.Z
+
+
+def steepest_walkable(model: "Model", yaw: float, lift: float, *, amplitude: float = math.radians(20.0),
+                      margin: float = 0.002, heading: float = 0.0, tol: float = 1e-4) -> float:
+    """The steepest plane slope (rad) on which the body can walk level at ``yaw`` (rad): the
+    height window (:func:`height_window`) still leaves ``lift`` (m) for a swing over the whole
+    stride. Bisection to ``tol`` rad, between flat and 30°. The knees' stroke is all it
+    considers (the knee loads and the stability margin are the walk's own checks)."""
+    centre = sweep_centre(model, heading, amplitude)
+
+    def room(incl: float) -> float:
+        lo, hi = height_window(model, level_ground_normal(incl, yaw), centre, amplitude, 0.0, margin)
+        return hi - lo
+
+    a, b = 0.0, math.radians(30.0)
+    if room(a) < lift:
+        return 0.0
+    while b - a > tol:
+        c = 0.5 * (a + b)
+        a, b = (c, b) if room(c) >= lift else (a, c)
+    return a
