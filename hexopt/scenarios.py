@@ -47,13 +47,15 @@ PAPER_PLACEMENTS = {
 DEFAULT_MODEL_FILE = Path("models") / "paper_hexapod.toml"
 
 
-def default_model() -> str:
-    """The default ``--model``: ``models/paper_hexapod.toml`` in the working directory, else
-    in the checkout this package was installed from (editable), else a clear error."""
+def default_model(file: str | None = None) -> str:
+    """The default ``--model``: ``file`` (default ``models/paper_hexapod.toml``;
+    ``hexopt walk``: its own) in the working directory, else in the checkout this package was
+    installed from (editable), else a clear error."""
+    file = file or DEFAULT_MODEL_FILE
     for base in (Path.cwd(), Path(__file__).resolve().parents[1]):
-        if (base / DEFAULT_MODEL_FILE).is_file():
-            return str(base / DEFAULT_MODEL_FILE)
+        if (base / file).is_file():
+            return str(base / file)
     from hexopt.errors import ModelError
 
-    raise ModelError(f"no default model: {DEFAULT_MODEL_FILE} is not in the working directory "
+    raise ModelError(f"no default model: {file} is not in the working directory "
                      "or the source checkout; pass --model FILE")

@@ -72,7 +72,8 @@ def onboard(tmp_path_factory, build_dir):
     assert r.returncode == 0, r.stdout + r.stderr
     robot = root / "robot"
     (robot / "models").mkdir(parents=True)
-    shutil.copy2(MODEL_PATH, robot / "models" / MODEL_PATH.name)
+    for model in MODEL_PATH.parent.glob("*.toml"):  # hexopt level's and hexopt walk's defaults
+        shutil.copy2(model, robot / "models" / model.name)
     shutil.copytree(build_dir, robot / "build" / build_dir.name,
                     ignore=shutil.ignore_patterns("obj", "armhf", "*.c", "*.h"))
     return venv, robot, env
@@ -145,6 +146,38 @@ def test_level_on_a_missing_i2c_bus_is_one_line_with_a_record(onboard, maestro_p
     assert "I2C bus 99" in rows[1]["detail"]
 
 
+def test_every_package_of_the_source_tree_is_installed(onboard):
+    """pyproject's package list against the source tree: a subpackage left out of it imports in
+    the editable install and fails on the robot (hexopt.calibration, hexopt.stepping and
+    hexopt.walking once were)."""
+    venv, robot, env = onboard
+    r = _run([venv / "bin" / "python", "-c", "import hexopt, os; print(os.path.dirname(hexopt.__file__))"],
+             cwd=robot, env=env)
+    assert r.returncode == 0, r.stderr
+    installed = Path(r.stdout.strip())
+    source = {p.name for p in (ROOT / "hexopt").iterdir() if (p / "__init__.py").is_file()}
+    assert source and all((installed / name / "__init__.py").is_file() for name in source), \
+        sorted(name for name in source if not (installed / name / "__init__.py").is_file())
+
+
+def test_walk_on_a_missing_i2c_bus_is_one_line_with_a_record(onboard, maestro_port):
+    """``hexopt walk`` on the robot, in the onboard install: its default model from the
+    working directory, the walking modules without CasADi, matplotlib or MuJoCo, then the
+    missing I2C bus: one line naming it, exit 2, a summary and a log."""
+    if Path("/dev/i2c-99").exists():
+        pytest.skip("this machine has an I2C bus 99")
+    venv, robot, env = onboard
+    r = hexopt(onboard, "walk", "--port", maestro_port, "--i2c-bus", "99",
+               "--summary", "walk.json", "--log", "walk.csv")
+    one_error_line(r, "I2C bus 99", "/dev/i2c-99")
+    doc = json.loads((robot / "walk.json").read_text())
+    assert doc["outcome"] == "fault" and "I2C bus 99" in doc["message"] and "distance_m" in doc
+    with open(robot / "walk.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [row["event"] for row in rows] == ["start", "fault", "end"]
+    assert "gait_phase" in rows[0]
+
+
 def test_default_model_needs_the_models_directory(onboard, tmp_path):
     r = hexopt(onboard, "level", "--port", "/dev/null", cwd=tmp_path)
     one_error_line(r, "no default model", "--model")
@@ -167,8 +200,11 @@ def test_imu_on_a_missing_bus_is_one_line(onboard):
     (["level", "--port", "/dev/null", "--method", "sqp"], "CasADi"),
     (["level", "--port", "/dev/null", "--plot", "run.png"], "matplotlib"),
     (["twin-bench", "--yaws", "1"], "MuJoCo"),
+    (["walk", "--sim"], "MuJoCo"),
+    (["walk", "--port", "/dev/null", "--plot", "walk.png"], "matplotlib"),
+    (["walk-bench"], "MuJoCo"),
 ], ids=["codegen", "bench", "envelope", "plot-leg", "plot", "level-sim", "level-sqp", "level-plot",
-        "twin-bench"])
+        "twin-bench", "walk-sim", "walk-plot", "walk-bench"])
 def test_commands_that_need_a_missing_package_say_so(onboard, args, package):
     r = hexopt(onboard, *args)
     one_error_line(r, f"needs {package}", "pip install")

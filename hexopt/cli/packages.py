@@ -3,7 +3,7 @@
 The onboard install (``pip install numpy pyserial smbus2`` then ``pip install --no-deps .``)
 has no CasADi, matplotlib or MuJoCo. The commands that need one (``codegen``, ``bench``,
 ``envelope``, ``plot``, ``plot-leg``, ``level --sim``, ``level --method sqp|ipopt``,
-``level --plot``, ``twin-bench``) must then say which package is missing and how to get it,
+``level --plot``, ``twin-bench``, ``walk --sim``, ``walk --plot``, ``walk-bench``) must then say which package is missing and how to get it,
 as an expected fault (:class:`MissingPackageError`, exit 2), never as a traceback. This
 module is the one list of those packages and of the message.
 """
@@ -32,6 +32,7 @@ COMMAND_NEEDS = {
     "plot": ("matplotlib",),
     "plot-leg": ("matplotlib",),
     "twin-bench": ("mujoco",),
+    "walk-bench": ("mujoco",),
 }
 
 

@@ -96,7 +96,9 @@ def run_walk(args) -> int:
     summary, log, started, wall0 = WalkSummary(calibration=args.calibration), None, False, time.perf_counter()
     with StopSignals():
         try:
-            model = load_model(args.model or WALK_MODEL)
+            from hexopt.scenarios import default_model
+
+            model = load_model(args.model or default_model(WALK_MODEL))
             config = RunnerConfig(tolerance=math.radians(args.tolerance))
             walk = _walk_config(args)
             log = RunLog(log_path, model.leg_names, columns=_columns(args.sim))

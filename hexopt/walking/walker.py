@@ -297,11 +297,15 @@ class WalkRunner(Runner):
         lo, hi_full = wl.height_window(model, normal, self.centre, w.amplitude, 0.0, w.knee_margin_m)
         lift = min(w.lift_m, hi_full - lo)
         if lift < self.stepper.config.min_clearance_m:
+            room = (f"the knees leave {1e3 * (hi_full - lo):.1f} mm to lift a foot" if hi_full >= lo else
+                    f"no body height keeps every foot on the ground within its knee's travel "
+                    f"({1e3 * (lo - hi_full):.1f} mm short)")
             raise wl.WalkPlanError(
-                f"slope too steep to walk at this heading: over a stride of +-{math.degrees(w.amplitude):.0f} "
-                f"deg of hip the knees leave {1e3 * max(hi_full - lo, 0.0):.1f} mm to lift a foot with the "
-                f"body level ({1e3 * self.stepper.config.min_clearance_m:g} mm needed, "
-                f"{1e3 * w.knee_margin_m:g} mm kept at each end of the knees' travel)")
+                f"slope too steep to walk at this heading: with the body level, over a stride of "
+                f"+-{math.degrees(w.amplitude):.0f} deg of hip {room} "
+                f"({1e3 * self.stepper.config.min_clearance_m:g} mm of lift needed, "
+                f"{1e3 * w.knee_margin_m:g} mm kept at each end of the knees' travel; "
+                f"hexopt.walking.legs.steepest_walkable gives the steepest slope at each heading)")
         reach = wl.reach(model, model.leg_names[0], model.stance()[0][0])
         stride = 2.0 * reach * math.sin(w.amplitude)
         self.gait = WaveGait.for_speed(w.speed_m_s, stride)
