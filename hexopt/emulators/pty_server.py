@@ -9,7 +9,10 @@ emulator has been fed every byte written to the port before the call, without pu
 byte of its own into the serial stream (every byte value is some protocol's: ``0xFF`` starts
 a Mini SSC packet, and its two data bytes may be anything). It works out of band: the caller
 asks the server thread, through a pipe of its own, to drain the pty master; the thread reads
-until the master has nothing more (``EAGAIN``), feeding the emulator, and then reports. That
+until the master has nothing more (``EAGAIN``), feeding the emulator, and then reports back
+through a second pipe (the caller waits in ``select``, never on a lock: a Ctrl-C arriving
+while it waits cannot leave a lock half-released, as it could inside
+``threading.Condition.wait``, which once turned a clean interrupt into a traceback). That
 is exact on Linux because a read from a pty master with no input waits for the tty layer's
 pending input work (``n_tty_read`` calls ``tty_buffer_flush_work``) before it reports
 ``EAGAIN``: bytes a ``write`` on the slave has returned for are never still in flight
@@ -25,6 +28,7 @@ import errno
 import os
 import select
 import threading
+import time
 import tty
 
 
@@ -55,7 +59,8 @@ class PtyMaestroServer:
         self._master = self._slave = None
         self._wake_r = self._wake_w = None
         self._sync_r = self._sync_w = None
-        self._sync_cv = threading.Condition()
+        self._done_r = self._done_w = None  # the thread's "served" reports
+        self._sync_lock = threading.Lock()  # held only for counter updates, never while waiting
         self._sync_asked = 0  # sync requests made / served
         self._sync_done = 0
         self._stop = threading.Event()
@@ -71,6 +76,8 @@ class PtyMaestroServer:
         self.port_path = os.ttyname(self._slave)
         self._wake_r, self._wake_w = os.pipe()
         self._sync_r, self._sync_w = os.pipe()
+        self._done_r, self._done_w = os.pipe()
+        os.set_blocking(self._done_r, False)
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="pty-maestro", daemon=True)
         self._thread.start()
@@ -90,18 +97,23 @@ class PtyMaestroServer:
         except OSError as exc:  # reported via .error; the driver then sees a timeout
             self.error = exc
         finally:
-            with self._sync_cv:  # nobody waits for a dead server
-                self._sync_cv.notify_all()
+            self._report()  # nobody waits for a dead server
+
+    def _report(self):
+        try:
+            os.write(self._done_w, b"d")
+        except (OSError, TypeError):  # closed (stop) or a full pipe: the waiter polls anyway
+            pass
 
     def _serve_sync(self):
         os.read(self._sync_r, 4096)  # every request made so far is served by this drain
-        with self._sync_cv:
+        with self._sync_lock:
             asked = self._sync_asked
         while self._serve_once(idle_wait=False) and not self._stop.is_set():
             pass
-        with self._sync_cv:
+        with self._sync_lock:
             self._sync_done = max(self._sync_done, asked)
-            self._sync_cv.notify_all()
+        self._report()
 
     def sync(self, timeout=5.0):
         """Block until the emulator has been fed every byte written to the port before this
@@ -114,17 +126,25 @@ class PtyMaestroServer:
         """
         if not self.running:
             return False
-        with self._sync_cv:
+        with self._sync_lock:
             self._sync_asked += 1
             ticket = self._sync_asked
         try:
             os.write(self._sync_w, b"s")
         except OSError:
             return False
-        with self._sync_cv:
-            return self._sync_cv.wait_for(
-                lambda: self._sync_done >= ticket or not self.running, timeout) \
-                and self._sync_done >= ticket
+        deadline = time.monotonic() + timeout
+        while self._sync_done < ticket:
+            left = deadline - time.monotonic()
+            if left <= 0 or not self.running:
+                return self._sync_done >= ticket
+            try:
+                ready, _, _ = select.select([self._done_r], [], [], min(left, self.poll_s))
+                if ready:
+                    os.read(self._done_r, 4096)
+            except (OSError, ValueError, TypeError):  # stopped under us: descriptors closed
+                return self._sync_done >= ticket
+        return True
 
     def _serve_once(self, idle_wait=True):
         """Read once from the master, feed, reply; False when there was nothing to read."""
@@ -167,7 +187,7 @@ class PtyMaestroServer:
             if self._thread.is_alive():  # pragma: no cover - would be a bug
                 raise RuntimeError("pty server thread did not stop")
             self._thread = None
-        for name in ("_master", "_slave", "_wake_r", "_wake_w", "_sync_r", "_sync_w"):
+        for name in ("_master", "_slave", "_wake_r", "_wake_w", "_sync_r", "_sync_w", "_done_r", "_done_w"):
             fd = getattr(self, name)
             if fd is not None:
                 os.close(fd)
