@@ -515,6 +515,69 @@ def test_s3111_walks_on_the_flat(tmp_path, sent_targets):
     assert any(r["gait_phase"] == "walk" for r in rows)
 
 
+WALK_FAULTS = [("i2c-flaky", "done"), ("i2c-dead", "fault"), ("imu-frozen", "fault"),
+               ("imu-constant", "fault"), ("maestro-silent", "fault"), ("maestro-unplug", "fault"),
+               ("maestro-garbage", "fault"), ("maestro-home", "done"), ("push", "done")]
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+@pytest.mark.parametrize("fault, outcome", WALK_FAULTS, ids=[f for f, _ in WALK_FAULTS])
+def test_walk_with_a_fault_at_the_bus_port_or_physics(hs645, tmp_path, fault, outcome):
+    """The twin's faults (hexopt.sim.faults, injected at the bus, the port or the physics)
+    on a short walk: a dead, frozen or constant IMU and a silent, unplugged or babbling
+    Maestro end the walk as a fault naming the device; flaky I2C, a push and a Maestro that
+    sends its servos home after a serial error (read back, the ground taken again from the
+    pose held) still walk, with the true tilt within the walking targets. The log ends with
+    "end" either way."""
+    pytest.importorskip("mujoco")
+    from hexopt.sim.walk_run import walk_on_twin
+    from hexopt.walking.walker import WalkConfig
+
+    log = tmp_path / "w.csv"
+    run = walk_on_twin(hs645, inclination=math.radians(5.0), yaw=0.0, walk=WalkConfig(distance_m=0.05),
+                       ideal=True, faults=(fault,), log_path=str(log))
+    s = run.summary
+    assert s.outcome == outcome, s.message
+    with open(log, newline="") as f:
+        events = [r["event"] for r in csv.DictReader(f) if r["event"] != "sample"]
+    assert events[-1] == "end"
+    if outcome == "fault":
+        assert events[-2] == "fault" and ("MPU-6050" in s.message or "Maestro" in s.message), s.message
+    else:
+        assert not s.fell and s.true_tilt_max_deg <= 1.5, (s.true_tilt_max_deg, s.message)
+        if fault == "maestro-home":
+            assert s.resyncs >= 1 and s.maestro_errors, (s.resyncs, s.maestro_errors)
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+@pytest.mark.parametrize("fault, said", [("maestro-home", "reported Serial protocol error while walking"),
+                                         ("maestro-silent", "Maestro"), ("maestro-unplug", "Maestro")],
+                         ids=["maestro-home", "maestro-silent", "maestro-unplug"])
+def test_a_fault_while_walking_stops_the_walk(hs645, tmp_path, monkeypatch, fault, said):
+    """The same faults struck while the legs walk (9 s after the first move: past the levelling
+    and the placing, in the tick loop): the walk stops as a fault; a Maestro error is seen by
+    the periodic Get Errors (the servos may have gone home: no pose is trusted, nothing more is
+    sent)."""
+    pytest.importorskip("mujoco")
+    import hexopt.sim.faults as faults
+    from hexopt.sim.walk_run import walk_on_twin
+    from hexopt.walking.walker import WalkConfig
+
+    monkeypatch.setattr(faults, "MID_RUN_DELAY_S", 9.0)
+    log = tmp_path / "w.csv"
+    run = walk_on_twin(hs645, inclination=math.radians(5.0), yaw=0.0, walk=WalkConfig(distance_m=0.2),
+                       ideal=True, faults=(fault,), log_path=str(log))
+    s = run.summary
+    assert s.outcome == "fault" and said in s.message, s.message
+    with open(log, newline="") as f:
+        rows = list(csv.DictReader(f))
+    fault_row = next(r for r in rows if r["event"] == "fault")
+    assert fault_row["gait_phase"] == "walk"  # it struck while walking, and the walk stopped there
+    assert 0.0 < s.odometry_m < 0.2 and s.walk_s > 0
+
+
 # -- 6. the command line ----------------------------------------------------------------------
 
 

@@ -287,12 +287,7 @@ class WalkRunner(Runner):
     def _plan(self, up) -> None:
         """Steps 2-3 of the module doc: the plane, the height, the lift, the gait."""
         model, w = self.model, self.walk
-        sag = None if self.calibration is None else self.calibration.sag()
-        from hexopt.levelling.ground import feet_normal
-
-        n_feet = feet_normal(model, self.knees, self.hips, sag=sag)
-        R = tilt.rotation_between(up, tilt.Z)
-        normal = R @ n_feet
+        normal = self._level_normal(up)
         self.centre = wl.sweep_centre(model, w.heading, w.amplitude)
         lo, hi_full = wl.height_window(model, normal, self.centre, w.amplitude, 0.0, w.knee_margin_m)
         lift = min(w.lift_m, hi_full - lo)
@@ -316,6 +311,16 @@ class WalkRunner(Runner):
         s.heading_deg, s.body_height_mm, s.lift_mm = math.degrees(w.heading), -1e3 * c, 1e3 * lift
         s.stride_mm, s.period_s = 1e3 * stride, self.gait.period_s
         self._dry_run()
+
+    def _level_normal(self, up) -> np.ndarray:
+        """The ground's normal in the body frame once the body is level: the plane the feet
+        stand on in the pose held now (with the calibration's sag), turned by the rotation
+        that takes the measured gravity-up ``up`` onto body z."""
+        from hexopt.levelling.ground import feet_normal
+
+        sag = None if self.calibration is None else self.calibration.sag()
+        n_feet = feet_normal(self.model, self.knees, self.hips, sag=sag)
+        return tilt.rotation_between(up, tilt.Z) @ n_feet
 
     def _lift_loads(self, plane) -> float:
         """The most loaded stance knee (fraction of stall) over the six lifts of a cycle with
@@ -408,8 +413,7 @@ class WalkRunner(Runner):
     def _level(self, s) -> None:
         try:
             self._walk(s)
-        finally:
-            self.phase_name = "end"
+        finally:  # a fault's row keeps the phase it struck in
             self._walk_figures(s)
 
     def _walk(self, s) -> None:
@@ -431,8 +435,9 @@ class WalkRunner(Runner):
             self.last_up = est.up_body
             if it == self.walk.level_iterations or tilt_angle(est.up_body) <= 0.5 * self.config.tolerance:
                 break
-            self.plane = wl.Plane(tilt.rotation_between(est.up_body, tilt.Z) @ self.plane.normal,
-                                  self.plane.offset)
+            # the ground from the pose the servos hold now (read back: a Maestro that sent them
+            # home behind our back is resynchronised by the command) and the tilt measured
+            self.plane = wl.Plane(self._level_normal(est.up_body), self.plane.offset)
         # 5. place the legs where the gait has them at t = 0, one swing each
         self.phase_name = "place"
         start_k, start_h = self._pose_at(0.0, self.knees)
