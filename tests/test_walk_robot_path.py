@@ -45,7 +45,9 @@ def test_the_robot_path_walks_over_the_real_drivers(tmp_path, capsys, level_i2c_
                 "max_foot_slip_mm", "tick_ms_median"):
         assert key in s
     assert "true_tilt_rms_deg" not in s  # the robot has no ground truth
-    assert s["distance_m"] == pytest.approx(0.01, abs=0.004)  # odometry, whole swings
+    # the odometry, in whole swings: each moves the body a fifth of a stride (a cycle of six
+    # swings moves it stride / duty, duty 5/6)
+    assert 0.01 <= s["distance_m"] < 0.01 + s["stride_mm"] / 1e3 / 5 + 1e-9
     rows = list(csv.DictReader(log.open()))
     walking = [r for r in rows if r["gait_phase"] == "walk" and r["event"] == "sample"]
     assert walking and "body_x_m" not in rows[0]
