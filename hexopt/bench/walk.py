@@ -98,6 +98,7 @@ def tick_figures(rows) -> dict:
         return {}
     p99 = ticks[min(len(ticks) - 1, int(0.99 * len(ticks)))]
     return {"ticks": len(ticks), "median_ms": statistics.median(ticks), "p99_ms": p99, "max_ms": ticks[-1],
+            "over_period": sum(1 for t in ticks if t > PERIOD_MS),
             "period_ms": PERIOD_MS, "median_share_of_period": statistics.median(ticks) / PERIOD_MS}
 
 
@@ -143,7 +144,7 @@ def format_table(rows) -> str:
     if t:
         out.append(f"tick cost (Python runner, {t['ticks']} ticks): median {t['median_ms']:.2f} ms, p99 "
                    f"{t['p99_ms']:.2f} ms, max {t['max_ms']:.2f} ms of the {PERIOD_MS:g} ms period "
-                   f"({100 * t['median_share_of_period']:.1f} % at the median)")
+                   f"({100 * t['median_share_of_period']:.1f} % at the median; {t['over_period']} over it)")
     return "\n".join(out)
 
 

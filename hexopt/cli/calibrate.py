@@ -86,22 +86,14 @@ def run_calibrate(args) -> int:
         return _fit_and_write(model, run.recording, args, truth=run.truth,
                               extra={"sim_time_s": run.sim_time_s, "build_seed": args.build_seed,
                                      "ideal": args.ideal})
-    from hexopt.calibration.plan import HEADINGS
     from hexopt.calibration.procedure import Calibrator
+    from hexopt.cli.drivers import open_i2c_bus
     from hexopt.clock import RealClock
     from hexopt.imu import MPU6050
     from hexopt.servo import Maestro, ServoMap
 
-    import smbus2
-
-    from hexopt.errors import HexoptError
-
     clock = RealClock()
-    try:
-        bus = smbus2.SMBus(args.i2c_bus)
-    except OSError as exc:
-        raise HexoptError(f"cannot open I2C bus {args.i2c_bus} (/dev/i2c-{args.i2c_bus}): {exc.strerror}") from None
-    with bus, Maestro(args.port, device_number=args.device_number) as maestro:
+    with open_i2c_bus(args.i2c_bus) as bus, Maestro(args.port, device_number=args.device_number) as maestro:
         imu = MPU6050(bus, address=args.imu_address, bus_id=args.i2c_bus)
         cal = Calibrator(model, imu, maestro, ServoMap(model), now=clock.now, sleep=clock.sleep)
         _prompt("Place the robot on a flat, firm floor, powered, and let the IMU warm up for a few "

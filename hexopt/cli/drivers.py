@@ -93,6 +93,23 @@ def _open_smbus(bus):
     return smbus2.SMBus(bus)
 
 
+def i2c_bus_error(number: int, exc: OSError) -> str:
+    """The one message for an I²C bus that cannot be opened (every robot command's)."""
+    return (f"cannot open I2C bus {number} (/dev/i2c-{number}): {exc.strerror or exc} "
+            f"(is the bus enabled, and are you in group i2c?)")
+
+
+def open_i2c_bus(number: int):
+    """``smbus2.SMBus(number)``, or a :class:`~hexopt.errors.HexoptError` naming the bus
+    (:func:`i2c_bus_error`): what ``hexopt level``, ``walk`` and ``calibrate`` open."""
+    from hexopt.errors import HexoptError
+
+    try:
+        return _open_smbus(number)
+    except OSError as exc:
+        raise HexoptError(i2c_bus_error(number, exc)) from None
+
+
 def imu_main(args, *, bus_factory=None, model_loader=None, clock=None, out=None, err=None,
              port_factory=None):
     """Run ``hexopt imu``.
@@ -166,8 +183,7 @@ def imu_main(args, *, bus_factory=None, model_loader=None, clock=None, out=None,
     except OSError as exc:
         if maestro is not None:
             maestro.close()
-        return _fail(err, f"cannot open I2C bus {args.bus} (/dev/i2c-{args.bus}): {exc} "
-                          f"(is the bus enabled, and are you in group i2c?)")
+        return _fail(err, i2c_bus_error(args.bus, exc))
     try:
         imu = MPU6050(bus, args.address, bus_id=args.bus, time_source=clock.now,
                       sleep=clock.sleep)

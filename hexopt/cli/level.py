@@ -330,20 +330,13 @@ def _mcap_sink(args, model):
 def _run_robot(args, model, config, log, cal=None):
     """The real robot: smbus2 bus and the Maestro's USB serial port. Opening either can fault
     (a HexoptError naming the bus or the port); once the runner ran, its summary stands."""
-    import smbus2
-
-    from hexopt.errors import HexoptError
+    from hexopt.cli.drivers import open_i2c_bus
     from hexopt.imu import MPU6050
     from hexopt.runner import Runner
     from hexopt.servo import Maestro, MaestroError, ServoMap
 
     print(f"robot: {model.name}, Maestro {args.port}, MPU-6050 on I2C bus {args.i2c_bus}")
-    try:
-        bus = smbus2.SMBus(args.i2c_bus)
-    except OSError as exc:
-        raise HexoptError(f"cannot open I2C bus {args.i2c_bus} (/dev/i2c-{args.i2c_bus}): "
-                          f"{exc.strerror or exc} (is the bus enabled, and are you in group i2c?)") from None
-    with bus:
+    with open_i2c_bus(args.i2c_bus) as bus:
         imu = MPU6050(bus, address=args.imu_address, bus_id=args.i2c_bus)
         maestro = Maestro(args.port, device_number=args.device_number)
         try:

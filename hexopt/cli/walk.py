@@ -162,20 +162,13 @@ def _columns(sim: bool) -> tuple:
 
 
 def _walk_robot(args, model, config, walk, log, cal):
-    import smbus2
-
-    from hexopt.errors import HexoptError
+    from hexopt.cli.drivers import open_i2c_bus
     from hexopt.imu import MPU6050
     from hexopt.servo import Maestro, MaestroError, ServoMap
     from hexopt.walking.walker import WALK_DLPF, SleepMeter, WalkRunner
 
     print(f"robot: {model.name}, Maestro {args.port}, MPU-6050 on I2C bus {args.i2c_bus}")
-    try:
-        bus = smbus2.SMBus(args.i2c_bus)
-    except OSError as exc:
-        raise HexoptError(f"cannot open I2C bus {args.i2c_bus} (/dev/i2c-{args.i2c_bus}): "
-                          f"{exc.strerror or exc}") from None
-    with bus:
+    with open_i2c_bus(args.i2c_bus) as bus:
         meter = SleepMeter(time.sleep)  # the ticks' cost leaves the waits for the IMU out
         imu = MPU6050(bus, address=args.imu_address, bus_id=args.i2c_bus, dlpf=WALK_DLPF, sleep=meter)
         maestro = Maestro(args.port, device_number=args.device_number)
