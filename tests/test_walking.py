@@ -482,7 +482,7 @@ def test_a_walk_below_the_stability_margin_is_refused_before_anything_moves(tmp_
     run, rows = _walk(load_model(path), 0.0, tmp_path)
     s = run.summary
     assert s.outcome == "fault", s.message
-    assert s.message.startswith("lifting LR: the walk is refused before anything moves"), s.message
+    assert s.message.startswith("lifting LR refused before anything moves (the walk does not start)"), s.message
     assert "min_stability_margin_mm" in s.message and "weakest edge" in s.message
     assert sent_targets == []
     assert not any(r["gait_phase"] in ("level", "place", "walk") for r in rows)

@@ -204,27 +204,13 @@ class Stepper:
 
     def check(self, leg: str, up) -> tuple[float, str, float]:
         """The checks before a lift (nothing moves): ``(margin m, worst knee, its load
-        fraction)``.
+        fraction)`` (:func:`lift_checks` at the pose held).
 
         Raises
         ------
         StabilityError, KneeLoadError
         """
-        r = self.runner
-        model = r.model
-        i = model.leg_names.index(leg)
-        stance = np.ones(len(model.legs), dtype=bool)
-        stance[i] = False
-        m = stability_margin(model, r.knees, r.hips, up, stance)
-        if m.margin < model.min_stability_margin:
-            raise StabilityError(
-                f"lifting {leg} refused before anything moves: the other five feet leave a "
-                f"stability margin of {m.margin_mm:.1f} mm, below the minimum "
-                f"{model.min_stability_margin * 1e3:g} mm (model {model.path}: [body] "
-                f"min_stability_margin_mm); weakest edge {m.edge[0]}-{m.edge[1]}")
-        loads = statics.check_lift(model, r.knees, r.hips, up, leg)
-        worst, frac = loads.worst(model.leg_names)
-        return m.margin, worst, frac
+        return lift_checks(self.runner.model, self.runner.knees, self.runner.hips, up, leg)
 
     def step(self, leg: str, hip_to: float) -> StepRecord:
         """Move ``leg`` to hip angle ``hip_to`` (rad): see the module doc.
@@ -345,6 +331,42 @@ class Stepper:
             r.command(knees, r.hips)
             est = self.look()
         return est
+
+
+def lift_checks(model, knees, hips, up, leg: str, *,
+                when: str = "refused before anything moves") -> tuple[float, str, float]:
+    """The checks before ``leg`` is lifted from (knees, hips) under gravity-up ``up`` (body
+    frame): ``(margin m, most loaded stance knee, its load fraction)`` — the step's and every
+    lift of a walk's (:mod:`hexopt.walking.walker`).
+
+    Raises
+    ------
+    StabilityError
+        The five other feet's support polygon leaves the centre of mass less than ``[body]
+        min_stability_margin_mm`` (:func:`hexopt.levelling.stability.stability_margin`).
+    KneeLoadError
+        A stance knee above ``[servos] max_knee_load_fraction`` of stall
+        (:func:`hexopt.robot.statics.check_lift`).
+
+    Both messages start ``lifting LEG WHEN:``.
+    """
+    i = model.leg_names.index(leg)
+    stance = np.ones(len(model.legs), dtype=bool)
+    stance[i] = False
+    m = stability_margin(model, knees, hips, up, stance)
+    if m.margin < model.min_stability_margin:
+        raise StabilityError(
+            f"lifting {leg} {when}: the other five feet leave a stability margin of "
+            f"{m.margin_mm:.1f} mm, below the minimum {model.min_stability_margin * 1e3:g} mm "
+            f"(model {model.path}: [body] min_stability_margin_mm); weakest edge {m.edge[0]}-{m.edge[1]}")
+    try:
+        loads = statics.check_lift(model, knees, hips, up, leg)
+    except statics.KneeLoadError as exc:
+        if when == "refused before anything moves":
+            raise
+        raise statics.KneeLoadError(str(exc).replace("refused before anything moves", when, 1)) from None
+    worst, frac = loads.worst(model.leg_names)
+    return m.margin, worst, frac
 
 
 def _with(values, i: int, v: float) -> np.ndarray:

@@ -70,11 +70,10 @@ import numpy as np
 
 from hexopt.errors import HexoptError
 from hexopt.imu.attitude import tilt_angle
-from hexopt.levelling.stability import StabilityError, stability_margin
 from hexopt.robot import statics, tilt
 from hexopt.runner import LevelSummary, Runner
 from hexopt.stepping.order import MIN_HIP_MOVE_RAD
-from hexopt.stepping.step import StepConfig, Stepper
+from hexopt.stepping.step import StepConfig, Stepper, lift_checks
 from hexopt.walking import legs as wl
 from hexopt.walking.gait import WaveGait, swing_height, swing_progress
 
@@ -364,21 +363,11 @@ class WalkRunner(Runner):
             self._check_lift(leg, knees, hips, tilt.Z, planned=True)
 
     def _check_lift(self, leg: str, knees, hips, up, planned: bool = False) -> None:
-        model = self.model
-        i = model.leg_names.index(leg)
-        stance = np.ones(len(model.legs), dtype=bool)
-        stance[i] = False
-        m = stability_margin(model, knees, hips, up, stance)
-        when = "the walk is refused before anything moves" if planned else "the walk stops with it down"
-        if m.margin < model.min_stability_margin:
-            raise StabilityError(
-                f"lifting {leg}: {when}: the other five feet leave a stability margin of "
-                f"{m.margin_mm:.1f} mm, below the minimum {model.min_stability_margin * 1e3:g} mm "
-                f"(model {model.path}: [body] min_stability_margin_mm); weakest edge {m.edge[0]}-{m.edge[1]}")
-        try:
-            statics.check_lift(model, knees, hips, up, leg)
-        except statics.KneeLoadError as exc:
-            raise statics.KneeLoadError(str(exc).replace("refused before anything moves", when)) from None
+        """The step's checks before a lift (:func:`hexopt.stepping.step.lift_checks`: the five
+        other feet's stability margin, the knee loads), from the pose and ``up`` given."""
+        when = ("refused before anything moves (the walk does not start)" if planned
+                else "refused while walking (the walk stops with that leg down)")
+        lift_checks(self.model, knees, hips, up, leg, when=when)
 
     # -- the gait's pose --------------------------------------------------------------------
 
