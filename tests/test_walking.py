@@ -373,6 +373,18 @@ def test_steepest_walkable_is_the_edge_of_the_height_window(hs645, yaw_deg, lift
     assert mirrored == pytest.approx(steepest, abs=2e-4)
 
 
+@pytest.mark.parametrize("a, b", [((0, 0, 1), (0.1, -0.05, 1.0)), ((1, 2, 3), (-3, 1, 0.5)),
+                                  ((0, 0, 1), (0, 0, 2))], ids=["small", "large", "parallel"])
+def test_rotation_vector_is_the_smallest_rotation_between(a, b):
+    """tilt.rotation_vector / from_rotation_vector (the walk's trim and pre-turn) against
+    tilt.rotation_between (Rodrigues): the same rotation, and it takes a onto b."""
+    v = tilt.rotation_vector(a, b)
+    R = tilt.from_rotation_vector(v)
+    assert np.allclose(R, tilt.rotation_between(a, b), atol=1e-12)
+    assert np.allclose(R @ tilt.unit(a), tilt.unit(b), atol=1e-12)
+    assert float(np.linalg.norm(v)) == pytest.approx(tilt.angle_between(a, b), abs=1e-15)
+
+
 # -- 5. walks on the twin ---------------------------------------------------------------------
 
 

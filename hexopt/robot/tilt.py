@@ -46,6 +46,20 @@ def axis_angle(axis, angle: float) -> np.ndarray:
     return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
 
 
+def rotation_vector(a, b) -> np.ndarray:
+    """Rotation vector (3,), rad: axis × angle of the smallest rotation taking direction ``a``
+    onto direction ``b`` (zero when they are parallel)."""
+    axis = np.cross(unit(a), unit(b))
+    size = float(np.linalg.norm(axis))
+    return np.zeros(3) if size == 0.0 else axis / size * angle_between(a, b)
+
+
+def from_rotation_vector(v) -> np.ndarray:
+    """Rotation matrix (3, 3) of the rotation vector ``v`` (rad; identity for zero)."""
+    angle = float(np.linalg.norm(v))
+    return np.eye(3) if angle == 0.0 else axis_angle(v, angle)
+
+
 def fit_plane(points) -> tuple[np.ndarray, float]:
     """Least-squares plane through ``points`` (N, 3): unit normal (z ≥ 0) and offset d with
     n·p = d on the plane."""

@@ -429,7 +429,7 @@ class WalkRunner(Runner):
             self.plane = wl.Plane(self._level_normal(est.up_body), self.plane.offset)
         # 5. place the legs where the gait has them at t = 0, one swing each
         self.phase_name = "place"
-        start_k, start_h = self._pose_at(0.0, self.knees)
+        _, start_h = self._pose_at(0.0, self.knees)
         for name in self.gait.order:
             i = self.model.leg_names.index(name)
             h_to = start_h[i]  # order[0] at its lift-off, the others along their stance
@@ -490,9 +490,7 @@ class WalkRunner(Runner):
         stance = np.array([n != leg for n in self.model.leg_names])
         n6 = feet_normal(self.model, self.knees, self.hips, sag=sag)
         n5 = feet_normal(self.model, self.knees, self.hips, stance, sag=sag)
-        axis = np.cross(n5, n6)
-        size = float(np.linalg.norm(axis))
-        return np.zeros(3) if size == 0 else axis / size * tilt.angle_between(n5, n6)
+        return tilt.rotation_vector(n5, n6)
 
     def _feedforward_weight(self, leg, t: float) -> float:
         """How much of a swing's pre-turn applies at ``t``: in full once the foot is a third of
@@ -585,12 +583,9 @@ class WalkRunner(Runner):
             else:
                 tilted_since = None
             # the trim: the plane turned by trim_gain*dt of the rotation taking up onto z
-            axis = np.cross(up, tilt.Z)
-            size = float(np.linalg.norm(axis))
-            error = np.zeros(3) if size == 0 else axis / size * math.atan2(size, float(up @ tilt.Z))
-            if size > 0:
-                turn = min(w.trim_gain * dt, 1.0) * float(np.linalg.norm(error))
-                self.plane = wl.Plane(tilt.axis_angle(axis, turn) @ self.plane.normal, self.plane.offset)
+            error = tilt.rotation_vector(up, tilt.Z)
+            turn = tilt.from_rotation_vector(min(w.trim_gain * dt, 1.0) * error)
+            self.plane = wl.Plane(turn @ self.plane.normal, self.plane.offset)
             swings_done = int(t / g.swing_s)
             if swings_done >= total:
                 t = total * g.swing_s  # the last swing lands
@@ -614,9 +609,8 @@ class WalkRunner(Runner):
             base = self.plane
             w_ff = self._feedforward_weight(leg, t)
             if w_ff > 0:
-                ff = self.feedforward[leg]
-                self.plane = wl.Plane(tilt.axis_angle(ff, w_ff * float(np.linalg.norm(ff))) @ base.normal
-                                      if float(np.linalg.norm(ff)) > 0 else base.normal, base.offset)
+                self.plane = wl.Plane(tilt.from_rotation_vector(w_ff * self.feedforward[leg]) @ base.normal,
+                                      base.offset)
                 self._swing_error = (self._swing_error[0] + w_ff * error, self._swing_error[1] + w_ff)
             try:
                 knees, hips = self._pose_at(t, knees)
