@@ -142,6 +142,8 @@ class PtyMaestroServer:
                 ready, _, _ = select.select([self._done_r], [], [], min(left, self.poll_s))
                 if ready:
                     os.read(self._done_r, 4096)
+            except BlockingIOError:  # another waiting thread drained the report first
+                continue
             except (OSError, ValueError, TypeError):  # stopped under us: descriptors closed
                 return self._sync_done >= ticket
         return True
