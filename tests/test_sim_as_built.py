@@ -217,6 +217,39 @@ def test_scale_and_cross_axis_alone_are_the_drawn_matrix(model):
     assert np.abs(accel - force).max() > 0.05  # and that is not the truth
 
 
+def test_gyro_scale_and_cross_axis_alone_are_the_drawn_matrix(model):
+    """The gyro reads ``gyro_scale @ ω`` (datasheet §6.1: ±3 % scale, ±2 % cross-axis): the
+    integral of its reading while the ground turns the robot at 2 °/s is that matrix times the
+    body's true turn (from MuJoCo's orientations), in IMU axes, and not the turn itself."""
+    from hexopt.sim.ground_motion import parse_ground_motion
+
+    build = draw(model, 5, _only(gyro_sensitivity_error=0.03, gyro_cross_axis=0.02))
+    S = build.gyro_scale
+    assert np.abs(np.diag(S) - 1).max() > 0.005 and np.abs(S - np.diag(np.diag(S))).max() > 0.005
+    assert np.array_equal(draw(model, 5).accel_scale, draw(model, 5, AS_BUILT).accel_scale)
+    with Twin(model, inclination=3 * DEG, yaw=40 * DEG, seed=2, build=build, config=QUIET,
+              ground_motion=parse_ground_motion("tilt:2:3")) as tw:
+        tw.settle(0.5)
+        imu = _imu(tw)
+        imu.read_samples(5)
+        R0 = tw.body_rotation()
+        tw.start_ground_motion()
+        samples = imu.read_samples(100)
+        R1 = tw.body_rotation()
+    dR = R0.T @ R1  # the turn, in the body frame at the start
+    angle = math.acos(min(1.0, (np.trace(dR) - 1) / 2))
+    turn_body = np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]]) \
+        * angle / (2 * math.sin(angle))
+    turn_imu = build.imu_rotation(model).T @ turn_body
+    measured = np.sum([s.gyro for s in samples], axis=0) / imu.sample_rate_hz
+    assert np.linalg.norm(turn_imu) == pytest.approx(2 * DEG, rel=0.1)
+    # within 1 % of the turn (the DLPF's and the body's lag behind the ground cut the ends);
+    # at least twice as far from the turn itself
+    off_scaled = np.linalg.norm(measured - S @ turn_imu)
+    assert off_scaled < 0.01 * np.linalg.norm(turn_imu)
+    assert np.linalg.norm(measured - turn_imu) > 2 * off_scaled
+
+
 def test_misalignment_alone_shifts_up_by_the_misalignment_angle(model):
     build = draw(model, 3, _only(imu_misalignment_deg=1.0))
     with Twin(model, inclination=5 * DEG, yaw=70 * DEG, seed=3, build=build, config=QUIET) as tw:

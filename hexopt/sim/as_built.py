@@ -127,6 +127,12 @@ class AsBuiltSpec:
     gyro_bias_tempco_dps_per_c : float
         ±, gyro zero-rate drift per °C per axis, °/s/°C. [datasheet] §6.1 "ZRO Variation Over
         Temperature, −40 °C to +85 °C" ±20 °/s over 125 °C → 0.16 °/s/°C, taken as linear.
+    gyro_sensitivity_error : float
+        ±, the gyro's per-axis scale error. [datasheet] §6.1 "Sensitivity Scale Factor
+        Tolerance, 25 °C" ±3 %: a turn of 7.6° reads up to 0.23° long or short.
+    gyro_cross_axis : float
+        ±, each off-diagonal of the gyro's scale matrix. [datasheet] §6.1 "Cross-Axis
+        Sensitivity" ±2 %.
     imu_misalignment_deg : float
         Largest mounting misalignment of the IMU board against the model's ``body_from_imu``,
         °: a rotation by an angle drawn uniformly in [0, this] about an axis drawn uniformly on
@@ -171,6 +177,8 @@ class AsBuiltSpec:
     accel_cross_axis: float = 0.02
     accel_offset_tempco_mg_per_c: tuple[float, float, float] = (35.0 / 70.0, 35.0 / 70.0, 60.0 / 70.0)
     gyro_bias_tempco_dps_per_c: float = 20.0 / 125.0
+    gyro_sensitivity_error: float = 0.03
+    gyro_cross_axis: float = 0.02
     imu_misalignment_deg: float = 1.0
     warmup_rise_c: float = 3.0
     warmup_time_constant_s: float = 300.0
@@ -199,6 +207,7 @@ class AsBuiltSpec:
                    backlash_deg=0.0, rigid_servos=True, accel_offset_mg=(0.0, 0.0, 0.0),
                    accel_sensitivity_error=0.0, accel_cross_axis=0.0,
                    accel_offset_tempco_mg_per_c=(0.0, 0.0, 0.0), gyro_bias_tempco_dps_per_c=0.0,
+                   gyro_sensitivity_error=0.0, gyro_cross_axis=0.0,
                    imu_misalignment_deg=0.0, warmup_rise_c=0.0, ambient_c=(25.0, 25.0),
                    powered_for_s=(0.0, 0.0), link_tolerance_mm=0.0, hip_position_tolerance_mm=0.0,
                    com_offset_mm=(0.0, 0.0, 0.0))
@@ -268,6 +277,9 @@ class AsBuilt:
         Zero-g drift, m/s² per °C.
     gyro_tempco : numpy.ndarray, shape (3,)
         Zero-rate drift, rad/s per °C.
+    gyro_scale : numpy.ndarray, shape (3, 3)
+        Rate reading = ``gyro_scale @ angular velocity + bias``: 1 + sensitivity error on the
+        diagonal, cross-axis sensitivities off it.
     imu_misalignment : numpy.ndarray, shape (3, 3)
         Rotation from the IMU's actual axes to its axes as the model says: the IMU as mounted
         is ``model.imu_rotation @ imu_misalignment`` (IMU axes → body axes).
@@ -291,6 +303,7 @@ class AsBuilt:
     linkages: tuple
     hip_positions: np.ndarray
     com_offset: np.ndarray
+    gyro_scale: np.ndarray = field(default_factory=lambda: np.eye(3))
     leg_names: tuple = field(default=("LF", "LM", "LR", "RF", "RM", "RR"))
 
     def __post_init__(self):
@@ -454,7 +467,9 @@ _DRAWN: dict = {}
 
 def _draw(model, build_seed, spec: AsBuiltSpec) -> AsBuilt:
     ss = np.random.SeedSequence([0 if build_seed is None else int(build_seed), BUILD_STREAM])
-    r_servo, r_imu, r_geom = (np.random.default_rng(s) for s in ss.spawn(3))
+    # a fourth child for the gyro's scale (added later: the first three streams, and so every
+    # robot drawn before, stay as they were)
+    r_servo, r_imu, r_geom, r_gyro = (np.random.default_rng(s) for s in ss.spawn(4))
     n = len(model.servos)
 
     offset = _uniform(r_servo, math.radians(spec.servo_offset_deg), n)
@@ -479,11 +494,14 @@ def _draw(model, build_seed, spec: AsBuiltSpec) -> AsBuilt:
     hips = np.array([leg.hip_position for leg in model.legs], float)
     hips = hips + _uniform(r_geom, spec.hip_position_tolerance_mm * 1e-3, hips.shape)
     com = _uniform(r_geom, np.asarray(spec.com_offset_mm) * 1e-3, 3)
+    gyro_scale = np.eye(3) + np.diag(_uniform(r_gyro, spec.gyro_sensitivity_error, 3))
+    gyro_cross = _uniform(r_gyro, spec.gyro_cross_axis, (3, 3))
+    gyro_scale += gyro_cross - np.diag(np.diag(gyro_cross))
     return AsBuilt(build_seed=build_seed, spec=spec, servo_offset=offset, servo_gain=gain,
                    accel_offset=accel_offset, accel_scale=scale, accel_tempco=accel_tempco,
                    gyro_tempco=gyro_tempco, imu_misalignment=misalignment,
                    linkages=tuple(linkages), hip_positions=hips, com_offset=com,
-                   leg_names=tuple(model.leg_names))
+                   gyro_scale=gyro_scale, leg_names=tuple(model.leg_names))
 
 
 def die_temperature(t_s, conditions: RunConditions, spec: AsBuiltSpec):

@@ -449,7 +449,7 @@ class Twin:
         if self.build is not None:  # as built: scale, cross-axis, zero-g and ZRO drift
             temp = self.die_temperature(_t)
             acc_f = self.build.accel_scale @ acc_f + self.build.accel_offset_at(temp)
-            gyr_f = gyr_f + self.build.gyro_tempco * (temp - self._gyro_t0_c)
+            gyr_f = self.build.gyro_scale @ gyr_f + self.build.gyro_tempco * (temp - self._gyro_t0_c)
         acc = acc_f + (self._noise.normal(0.0, sa, 3) if sa else 0.0)
         gyr = gyr_f + (self._noise.normal(0.0, sg, 3) if sg else 0.0)
         return acc, gyr
