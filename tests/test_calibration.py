@@ -198,6 +198,66 @@ def test_feet_heights_that_tilt_the_body_are_read_as_level_reference_within_its_
     assert est.sigma[ob.LEVEL][0] > 0.5 * abs(body_roll)
 
 
+@pytest.mark.parametrize("heading", [0.0, math.pi, 0.7], ids=["0", "180", "40deg"])
+def test_stand_reading_matches_an_independent_construction(model, heading):
+    """The body on a stand: the plate's normal (body axes) is the stand's top normal, whatever
+    the legs; built by NumPy's rotation_between and the paper's eqs. 1-2 in tilt, against the
+    model's symbolic-capable float path."""
+    th = truth_vector(3)
+    th[ob.STAND_SLOPE] = np.radians([0.4, -0.7])
+    th[ob.PLATE] = np.radians([0.03, -0.02])
+    th[ob.IMU_SCALE] = [0.02, -0.01, 0.015, -0.02]
+    c, s_ = math.cos(heading), math.sin(heading)
+    sx, sy = th[ob.STAND_SLOPE]
+    up_stand = np.array([c * sx + s_ * sy, -s_ * sx + c * sy, math.sqrt(1 - sx * sx - sy * sy)])
+    plate = np.array([*th[ob.PLATE], math.sqrt(1 - th[ob.PLATE] @ th[ob.PLATE])])
+    up_body = tilt.rotation_between(tilt.Z, plate) @ up_stand
+    r, p = tilt.paper_roll_pitch(model.imu_rotation.T @ up_body)
+    E = np.array(th[ob.IMU_SCALE]).reshape(2, 2)
+    expected = np.array([r, p]) + E @ [r, p] + th[ob.LEVEL]
+    np.testing.assert_allclose(ob.stand_reading(model, heading, list(th)), expected, atol=1e-12)
+    # the knees play no part; the plate's tilt does
+    moved = th.copy()
+    moved[ob.OFFSET] += D(2.0)
+    assert ob.stand_reading(model, heading, list(moved)) == ob.stand_reading(model, heading, list(th))
+    flat = th.copy()
+    flat[ob.PLATE] = 0.0
+    assert np.abs(np.subtract(ob.stand_reading(model, heading, list(flat)),
+                              ob.stand_reading(model, heading, list(th)))).max() > D(0.015)
+
+
+def stand_measurements(model, theta, noise_deg, seed):
+    """The stand step's two readings of a robot with parameters ``theta``."""
+    rng = np.random.default_rng(seed)
+    knees, hips = model.stance()
+    out = []
+    for heading in pl.HEADINGS:
+        r, q = ob.stand_reading(model, heading, list(theta))
+        out.append(es.Measurement(knees, hips, heading, r + rng.normal(0, D(noise_deg)),
+                                  q + rng.normal(0, D(noise_deg)), D(noise_deg), (False,) * 6,
+                                  on_stand=True))
+    return out
+
+
+def test_the_stand_separates_the_feet_heights_from_the_level_reference(model):
+    """The case above with the stand step added: on the stand the feet play no part, so the
+    level reference comes out within the plate's tolerance of the truth while the feet's
+    tilt stays in the feet's height errors; its 1σ shrinks to about that tolerance."""
+    th = truth_vector(7)
+    th[ob.FOOT_HEIGHT] = np.array([-1, -1, -1, 1, 1, 1]) * 0.3e-3
+    th[ob.STAND_SLOPE] = np.radians([0.5, -0.3])
+    th[ob.PLATE] = np.radians([0.02, -0.01])
+    feet_only = es.estimate(model, synthetic(model, th, noise_deg=0.002, seed=3), stop_point_noise=False)
+    both = es.estimate(model, synthetic(model, th, noise_deg=0.002, seed=3)
+                       + stand_measurements(model, th, 0.01, seed=4), stop_point_noise=False)
+    err_feet = np.abs(feet_only.theta[ob.LEVEL] - th[ob.LEVEL])
+    err_both = np.abs(both.theta[ob.LEVEL] - th[ob.LEVEL])
+    assert err_feet[0] > D(0.05)
+    assert np.all(err_both < D(0.03)) and err_both[0] < 0.3 * err_feet[0]
+    assert np.all(both.sigma[ob.LEVEL] < D(0.04)) and np.all(both.sigma[ob.LEVEL] < 0.3 * feet_only.sigma[ob.LEVEL])
+    assert np.all(err_both < 3 * both.sigma[ob.LEVEL])
+
+
 def test_no_measurements_is_an_error(model):
     with pytest.raises(es.CalibrationError, match="no calibration measurements"):
         es.estimate(model, [])

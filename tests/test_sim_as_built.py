@@ -250,6 +250,36 @@ def test_gyro_scale_and_cross_axis_alone_are_the_drawn_matrix(model):
     assert np.linalg.norm(measured - turn_imu) > 2 * off_scaled
 
 
+def test_plate_tilt_alone_shows_only_on_the_stand(model):
+    """The plate underside's tilt (±0.05°, assumed) is what a stand under the body aligns with
+    up: resting on a stand, legs in the air, the reversal's mean reading is the reading with the
+    plate's normal vertical, not with body z vertical; on its feet the robot never feels it."""
+    from hexopt.sim.stand import Stand
+
+    build = draw(model, 4, _only(plate_tilt_deg=0.05))
+    normal = build.plate_tilt[:, 2]
+    assert tilt.angle_between(normal, tilt.Z) > 0.02 * DEG
+    stand = Stand.for_model(model, *model.stance())
+    silent = dataclasses.replace(QUIET, imu=dataclasses.replace(QUIET.imu, accel_noise_density_ug_rthz=40.0))
+    readings = []
+    for heading in (0.0, math.pi):
+        with Twin(model, inclination=0.5 * DEG, yaw=0.3 + heading, seed=1, build=build, config=silent,
+                  stand=stand) as tw:
+            tw.settle(1.0)
+            est = GravityEstimator(model.imu_rotation).estimate(_imu(tw).read_samples(400))
+            readings.append(tilt.paper_roll_pitch(est.up_imu))
+            tips = tw.mj_data.site_xpos[tw._tip_ids]
+            assert np.all(tips @ tw._normal > 0.02)  # every foot in the air
+            # the plate's underside lies on the stand's top, parallel to the ground
+            assert tilt.angle_between(tw.body_rotation() @ normal, tw._normal) < 0.002 * DEG
+    mean = np.mean(readings, axis=0)
+    on_plate = tilt.paper_roll_pitch(model.imu_rotation.T @ normal)
+    np.testing.assert_allclose(mean, on_plate, atol=0.003 * DEG)  # a tenth of the noise: 0.001 deg 1 sigma
+    assert np.abs(mean).max() > 0.015 * DEG  # body z vertical would read (0, 0)
+    assert "quat" not in mjcf.twin_mjcf(model, 0.0, 0.0, *model.stance(), build=draw(model, 4, _only()))\
+        .split('name="body_box"')[1].split("/>")[0]
+
+
 def test_misalignment_alone_shifts_up_by_the_misalignment_angle(model):
     build = draw(model, 3, _only(imu_misalignment_deg=1.0))
     with Twin(model, inclination=5 * DEG, yaw=70 * DEG, seed=3, build=build, config=QUIET) as tw:

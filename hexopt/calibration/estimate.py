@@ -31,10 +31,10 @@ from hexopt.errors import HexoptError
 #: What the calibration does, written into every calibration file (``method``): the plan and
 #: the fit. Change it with the method; the twin benchmark remakes a cached calibration whose
 #: ``method`` is another.
-METHOD = ("reversal at two headings over a planned set of poses (feet on level planes at three "
-          "stance heights and on tilted planes); nonlinear least squares on the model's kinematics "
-          "with compliant knees, the feet's height and linkage errors and the accelerometer's "
-          "tilt sensitivity")
+METHOD = ("reversal at two headings with the body on a stand, then on the feet over a planned set "
+          "of poses (feet on level planes at three stance heights and on tilted planes); nonlinear "
+          "least squares on the model's kinematics with compliant knees, the feet's height and "
+          "linkage errors, the plate's tilt and the accelerometer's tilt sensitivity")
 STANDARD_SERVO_STIFFNESS_NM_PER_RAD = 0.3 / math.radians(6.3)
 #: Relative 1σ of that prior.
 COMPLIANCE_PRIOR_RELATIVE = 0.5
@@ -47,11 +47,17 @@ COMPLIANCE_PRIOR_RELATIVE = 0.5
 #: both as uniform tolerances (1σ = tolerance / √3).
 HIP_HEIGHT_TOLERANCE_M = 0.5e-3   # hand-drilled body plate
 LINK_TOLERANCE_M = 0.2e-3         # laser-cut parts: hole position and kerf
+#: The stand step: the stand's top slope 2° (a box on a workshop floor); the plate underside's
+#: tilt against the body frame, as a stand under its middle sees it, at most
+#: :data:`PLATE_TILT_TOLERANCE_RAD` (0.1 mm of warp, burr or paint over the ~120 mm a stand's top
+#: covers), 1σ = tolerance / √3 per axis.
+PLATE_TILT_TOLERANCE_RAD = math.radians(0.05)
 PRIOR_SIGMA = np.array([math.radians(3.0)] * 2 + [0.05] * 6 + [math.radians(2.0)] * 6
                        + [math.radians(2.0)] * 2 + [math.nan, 0.005, 0.005]
                        + [0.024, 0.012, 0.012, 0.024]
                        + [HIP_HEIGHT_TOLERANCE_M / math.sqrt(3)] * ob.N_LEGS
-                       + [LINK_TOLERANCE_M / math.sqrt(3)] * (ob.N_LEGS * ob.N_LINK))
+                       + [LINK_TOLERANCE_M / math.sqrt(3)] * (ob.N_LEGS * ob.N_LINK)
+                       + [math.radians(2.0)] * 2 + [PLATE_TILT_TOLERANCE_RAD / math.sqrt(3)] * 2)
 #: The parameters the calibration reports (the level reference, knee gains and offsets): the
 #: unobserved combinations are named among these.
 REPORTED = np.r_[np.arange(ob.LEVEL.start, ob.LEVEL.stop), np.arange(ob.GAIN.start, ob.GAIN.stop),
@@ -68,7 +74,8 @@ class CalibrationError(HexoptError):
 @dataclass(frozen=True)
 class Measurement:
     """One pose's reading: commanded knees/hips (rad), heading (rad), the paper (roll, pitch)
-    read (rad), the standard error of each (rad), and the feet on the floor."""
+    read (rad), the standard error of each (rad), and the feet on the floor; ``on_stand``: the
+    body rested on a stand, legs in the air (the knees and support then play no part)."""
 
     knees: np.ndarray
     hips: np.ndarray
@@ -77,6 +84,14 @@ class Measurement:
     pitch: float
     stderr: float
     support: tuple[bool, ...] = (True,) * 6
+    on_stand: bool = False
+
+    def predicted(self, model, theta):
+        """What the measurement model (:mod:`hexopt.calibration.observation`) predicts for it:
+        (roll, pitch), rad, floats or symbols."""
+        if self.on_stand:
+            return ob.stand_reading(model, self.heading, theta)
+        return ob.predicted_reading(model, self.knees, self.hips, self.heading, theta, self.support)
 
 
 @dataclass(frozen=True)
@@ -108,7 +123,7 @@ def _whitening(model, measurements, theta0, stop_points: bool = True):
     for m in measurements:
         cov = np.eye(2) * m.stderr ** 2
         for i in range(ob.N_LEGS):
-            if not m.support[i] or sig[i] == 0:
+            if m.on_stand or not m.support[i] or sig[i] == 0:
                 continue
             h = 1e-5
             tp, tm = np.array(theta0, float), np.array(theta0, float)
@@ -134,8 +149,7 @@ def _residual_functions(model, measurements, theta0, stop_points: bool = True):
         th = ca.SX.sym("theta", ob.N_PARAMS)
         res = []
         for m, w in zip(measurements, W):
-            roll, pitch = ob.predicted_reading(model, list(m.knees), list(m.hips), m.heading,
-                                               [th[i] for i in range(ob.N_PARAMS)], m.support)
+            roll, pitch = m.predicted(model, [th[i] for i in range(ob.N_PARAMS)])
             e = (m.roll - roll, m.pitch - pitch)
             res += [w[0, 0] * e[0] + w[0, 1] * e[1], w[1, 0] * e[0] + w[1, 1] * e[1]]
         r = ca.vertcat(*res)
@@ -149,7 +163,7 @@ def _residual_functions(model, measurements, theta0, stop_points: bool = True):
     def r_of(theta):
         out = []
         for m, w in zip(measurements, W):
-            roll, pitch = ob.predicted_reading(model, m.knees, m.hips, m.heading, list(theta), m.support)
+            roll, pitch = m.predicted(model, list(theta))
             out += list(w @ np.array([m.roll - roll, m.pitch - pitch]))
         return np.array(out)
 

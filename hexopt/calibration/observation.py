@@ -17,6 +17,9 @@ symbols (through :mod:`hexopt.robot.symbolic` and the kinematics' ``*_expr`` fun
     reading          (roll, pitch) = (I + E) · paper eqs. 1–2 of R_mountᵀ up_b  + (r_0, p_0)
                      E: the accelerometer's tilt sensitivity (scale and cross-axis errors of
                      X and Y against Z), 2×2
+    on a stand       up_b  = R(z → n_p) R_z(ψ)ᵀ (t_x, t_y, √(1 − t_x² − t_y²))
+                     the plate's underside (normal n_p ∝ (p_x, p_y, 1) in body axes) rests on
+                     a stand whose top has slope (t_x, t_y); the legs play no part
 
 With κ = 0 (rigid servos) the floor is the least-squares plane through the six tips. The
 reference robot's servos sag 4–5° under the body's weight: the compliance κ and the centre of
@@ -28,16 +31,18 @@ the body's z axis is vertical — the accelerometer's zero-g offsets and the mou
 together. A knee gain ``g_i`` is actual / nominal angle change; a knee offset ``o_i`` is the angle
 error at the servo's neutral. ``(s_x, s_y)`` is the floor's slope in the frame of heading 0.
 
-What tilt measurements cannot tell apart, by construction of this model (the fit's priors
-decide, and the estimate's σ says so): the two "planar" combinations of the foot height errors
-``c_i`` tilt the body over its feet by the same amount in every pose and at every heading —
-exactly what the level reference does; the tilt sensitivity ``E`` scales every commanded tilt
-as a common change of the knee gains does.
+What tilt measurements on the feet alone cannot tell apart, by construction of this model:
+the two "planar" combinations of the foot height errors ``c_i`` tilt the body over its feet by
+the same amount in every pose and at every heading — exactly what the level reference does.
+The stand step separates them: on the stand the feet play no part, and the reversal there
+gives the level reference up to the plate's own tilt ``(p_x, p_y)`` (a prior from a stated
+flatness: the fit's σ says what is left). The tilt sensitivity ``E`` scales every commanded
+tilt as a common change of the knee gains does.
 
 Parameter layout (:data:`PARAMETERS`): level reference (2), knee gains (6), knee offsets (6),
 floor slope (2), compliance (1), centre of mass (2), IMU tilt sensitivity (4: E row-major,
 roll from roll, roll from pitch, pitch from roll, pitch from pitch), foot height errors (6, m),
-linkage errors (6 × :data:`N_LINK`, m).
+linkage errors (6 × :data:`N_LINK`, m), the stand's slope (2), the plate's tilt (2).
 """
 
 from __future__ import annotations
@@ -65,7 +70,6 @@ LINK_ERRORS = ("AB", "BC", "IC", "ID", "EG", "GH", "D_v", "D_w", "E_v", "E_w", "
                "hip_v", "hip_w")
 N_LINK = len(LINK_ERRORS)
 PARAMETERS = PARAMETERS + tuple(f"link_{name}_{i}" for i in range(N_LEGS) for name in LINK_ERRORS)
-N_PARAMS = len(PARAMETERS)
 LEVEL = slice(0, 2)
 GAIN = slice(2, 8)
 OFFSET = slice(8, 14)
@@ -75,6 +79,12 @@ COM = slice(17, 19)    # centre of mass off the body origin, body x and y, m
 IMU_SCALE = slice(19, 23)   # E, the accelerometer's 2x2 tilt sensitivity error, row-major
 FOOT_HEIGHT = slice(23, 29)  # c_i, each foot's constant height error along body z, m
 LINK = slice(29, 29 + N_LEGS * N_LINK)  # leg i's errors at LINK.start + N_LINK i + k, m
+#: The stand step (:func:`stand_reading`): the stand's top slope in the frame of heading 0 and
+#: the plate underside's tilt against the body frame (its normal's x, y in body axes).
+PARAMETERS = PARAMETERS + ("stand_slope_x", "stand_slope_y", "plate_tilt_x", "plate_tilt_y")
+N_PARAMS = len(PARAMETERS)
+STAND_SLOPE = slice(LINK.stop, LINK.stop + 2)
+PLATE = slice(LINK.stop + 2, LINK.stop + 4)
 #: Step of the central difference for the linkage's tip-height slope dh/dθ, rad.
 _DH_STEP = 1e-4
 
@@ -83,7 +93,7 @@ def nominal_parameters() -> list[float]:
     """The robot as drawn on a level floor: no reference offset, unit gains, zero offsets, rigid
     servos, the centre of mass at the body origin."""
     return ([0.0, 0.0] + [1.0] * N_LEGS + [0.0] * N_LEGS + [0.0, 0.0, 0.0, 0.0, 0.0]
-            + [0.0] * 4 + [0.0] * N_LEGS + [0.0] * (N_LEGS * N_LINK))
+            + [0.0] * 4 + [0.0] * N_LEGS + [0.0] * (N_LEGS * N_LINK) + [0.0] * 4)
 
 
 def linkage_as_cut(link, d):
@@ -178,10 +188,10 @@ def rotate_z_to(nrm, u):
     return tuple(u[k] + vu[k] + vvu[k] / (1.0 + c) for k in range(3))
 
 
-def floor_up(theta, heading: float):
-    """Gravity-up in the robot's heading frame on a floor of slope ``theta[SLOPE]`` (given in the
+def floor_up(theta, heading: float, slope: slice = SLOPE):
+    """Gravity-up in the robot's heading frame on a floor of slope ``theta[slope]`` (given in the
     frame of heading 0), the robot turned by ``heading`` rad about the vertical on the spot."""
-    sx, sy = theta[SLOPE.start], theta[SLOPE.start + 1]
+    sx, sy = theta[slope.start], theta[slope.start + 1]
     c, s = math.cos(heading), math.sin(heading)
     return (c * sx + s * sy, -s * sx + c * sy, sym.sqrt(1.0 - sx * sx - sy * sy))
 
@@ -198,6 +208,26 @@ def foot_weight(link, leg, knee, hip):
     dh = (kin.foot_position_expr(link, leg.side, leg.hip_position, knee + _DH_STEP, hip)[2]
           - kin.foot_position_expr(link, leg.side, leg.hip_position, knee - _DH_STEP, hip)[2]) / (2 * _DH_STEP)
     return 1.0 / (dh * dh)
+
+
+def imu_reading(model, up_b, theta):
+    """(roll, pitch), rad: what the IMU reads when gravity-up in the body frame is ``up_b``
+    (the mounting, the tilt sensitivity ``E`` and the level reference)."""
+    R = model.imu_rotation  # IMU axes -> body axes; its transpose maps body -> IMU
+    up_imu = tuple(R[0][k] * up_b[0] + R[1][k] * up_b[1] + R[2][k] * up_b[2] for k in range(3))
+    roll, pitch = paper_roll_pitch(up_imu)
+    e = [theta[IMU_SCALE.start + k] for k in range(4)]
+    return (roll + e[0] * roll + e[1] * pitch + theta[LEVEL.start],
+            pitch + e[2] * roll + e[3] * pitch + theta[LEVEL.start + 1])
+
+
+def stand_reading(model, heading: float, theta):
+    """(roll, pitch), rad: what the IMU reads with the body plate resting on a stand, the robot
+    at ``heading`` on it: the plate's underside (normal ``theta[PLATE]`` in body axes) lies on
+    the stand's top (slope ``theta[STAND_SLOPE]``), whatever the legs do."""
+    px, py = theta[PLATE.start], theta[PLATE.start + 1]
+    plate = (px, py, sym.sqrt(1.0 - px * px - py * py))
+    return imu_reading(model, rotate_z_to(plate, floor_up(theta, heading, STAND_SLOPE)), theta)
 
 
 def predicted_reading(model, knees, hips, heading: float, theta, support=None):
@@ -224,9 +254,4 @@ def predicted_reading(model, knees, hips, heading: float, theta, support=None):
     kappa = theta[COMPLIANCE]
     load = (kappa, kappa * theta[COM.start], kappa * theta[COM.start + 1])
     up_b = rotate_z_to(plane_normal(tips, weights, load), floor_up(theta, heading))
-    R = model.imu_rotation  # IMU axes -> body axes; its transpose maps body -> IMU
-    up_imu = tuple(R[0][k] * up_b[0] + R[1][k] * up_b[1] + R[2][k] * up_b[2] for k in range(3))
-    roll, pitch = paper_roll_pitch(up_imu)
-    e = [theta[IMU_SCALE.start + k] for k in range(4)]
-    return (roll + e[0] * roll + e[1] * pitch + theta[LEVEL.start],
-            pitch + e[2] * roll + e[3] * pitch + theta[LEVEL.start + 1])
+    return imu_reading(model, up_b, theta)

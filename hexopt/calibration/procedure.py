@@ -1,9 +1,14 @@
 """Driving a robot through the calibration plan and measuring each pose (the runtime side of
 ``hexopt calibrate``; the same code on the robot and on the twin, behind the real drivers).
 
-For each heading of the reversal (:data:`hexopt.calibration.plan.HEADINGS`): ``turn(heading)``
-(the robot: the user turns it 180° on the same spot and confirms; the twin: it is placed
-again), wait until still and measure the gyro bias, then for each planned pose: command it
+First the stand step: for each heading of the reversal (:data:`hexopt.calibration.plan.HEADINGS`)
+``turn("stand", heading)`` (the robot: the user rests its body plate on a stand, legs in the
+air, then turns it 180° on the stand; the twin: it is placed so), wait until still and
+average the accelerometer for :data:`STAND_MEASURE_S` (the gyro bias from its first second):
+the two readings give the IMU's level reference, whatever the legs and feet are like. Then
+the feet: for each heading ``turn("floor", heading)`` (the user puts the robot on its feet on
+a flat floor, then turns it 180° on the same spot), wait until still and measure the gyro
+bias, then for each planned pose: command it
 (approached from below, so gear backlash always ends on the same side), wait until the Maestro
 reports the move over, wait :data:`SETTLE_S` and until the IMU says still, then average the
 accelerometer for :data:`MEASURE_S` into the paper's (roll, pitch) of the raw IMU reading and
@@ -45,7 +50,12 @@ STEP_SETTLE_S = 0.2
 #: noise), and the level reference's 1σ is set by what the poses cannot separate
 #: (:mod:`hexopt.calibration.estimate`).
 MEASURE_S = 0.8
-LEVEL_MEASURE_S = 1.5
+LEVEL_MEASURE_S = 1.0
+#: Averaging on the stand, per heading, s. Nothing scatters the reading there but the IMU's
+#: own noise (about 0.19° per sample at 100 Hz through the 44 Hz DLPF): 2 s leave 0.013° per
+#: heading, 0.01° for the pair, a third of the plate's tolerance
+#: (:data:`hexopt.calibration.estimate.PLATE_TILT_TOLERANCE_RAD`).
+STAND_MEASURE_S = 2.0
 #: Window of the stillness wait before each measurement, s (the body must be still before the
 #: averaging starts, so that a whole averaging window is not thrown away).
 STILL_WINDOW_S = 0.1
@@ -155,6 +165,31 @@ class Calibrator:
             roll, pitch = tilt.paper_roll_pitch(est.up_imu)
             return roll, pitch, est.stderr_rad / math.sqrt(2)  # per axis
 
+    def run_stand(self, heading: float) -> None:
+        """Measure the body resting on the stand at ``heading`` (rad): the legs hold the pose
+        they have (nothing is commanded); the gyro bias comes from the first second of the
+        same still samples."""
+        n = max(200, round(STAND_MEASURE_S * self.imu.sample_rate_hz))
+        deadline = self.now() + TIMEOUT_S
+        while True:
+            samples = self.imu.read_samples(n)
+            self.recording.temperatures_c.append(float(np.mean([s.temp_c for s in samples])))
+            try:
+                bias = calibrate_gyro_bias(samples[:100], detector=self.detector).bias_rad_s
+                est = GravityEstimator(self.model.imu_rotation, detector=self.detector,
+                                       gyro_bias=bias).estimate(samples)
+                break
+            except NotStillError as exc:
+                if self.now() > deadline:
+                    raise ImuError(f"calibration: the robot did not come to rest on the stand ({exc})") from None
+        roll, pitch = tilt.paper_roll_pitch(est.up_imu)
+        se = est.stderr_rad / math.sqrt(2)
+        knees, hips = self.model.stance()
+        self.recording.measurements.append(Measurement(knees, hips, heading, roll, pitch, se,
+                                                       (False,) * len(self.model.leg_names), on_stand=True))
+        self.recording.log.append(f"stand, heading {math.degrees(heading):.0f} deg: roll {math.degrees(roll):+.4f} "
+                                  f"pitch {math.degrees(pitch):+.4f} deg (+-{math.degrees(se):.4f})")
+
     def run_heading(self, heading: float) -> None:
         """Measure every planned pose at ``heading`` (rad; the robot already turned there)."""
         self._configure_servos()
@@ -179,9 +214,13 @@ class Calibrator:
                                       f"(+-{math.degrees(se):.4f})")
 
     def run(self, turn) -> Recording:
-        """The whole plan: ``turn(heading)`` before each heading of the reversal."""
+        """The whole plan: ``turn(place, heading)`` before each heading of each reversal,
+        ``place`` "stand" (the body on the stand) and then "floor" (the robot on its feet)."""
         for heading in pl.HEADINGS:
-            turn(heading)
+            turn("stand", heading)
+            self.run_stand(heading)
+        for heading in pl.HEADINGS:
+            turn("floor", heading)
             self.run_heading(heading)
         stance = self.model.stance()
         self._command(*stance)

@@ -3,8 +3,9 @@
 ``hexopt calibrate --sim [--build-seed N] [--seed S] [--model M] -o cal.toml [--json r.json]``
     On the twin of the robot as built.
 ``hexopt calibrate --port /dev/ttyACM0 --i2c-bus 2 [--model M] -o cal.toml``
-    On the robot: place it on a flat floor, follow the prompts (it asks you to turn the robot
-    by 180° on the same spot half-way through).
+    On the robot: follow the prompts. It asks you to rest the body on a stand (legs in the
+    air), turn it by 180° on the stand, put it on its feet on a flat floor, and turn it by 180°
+    on the same spot half-way through the poses.
 
 It writes a calibration file (TOML) that ``hexopt level ... --calibration cal.toml`` uses.
 """
@@ -96,12 +97,23 @@ def run_calibrate(args) -> int:
     with open_i2c_bus(args.i2c_bus) as bus, Maestro(args.port, device_number=args.device_number) as maestro:
         imu = MPU6050(bus, address=args.imu_address, bus_id=args.i2c_bus)
         cal = Calibrator(model, imu, maestro, ServoMap(model), now=clock.now, sleep=clock.sleep)
-        _prompt("Place the robot on a flat, firm floor, powered, and let the IMU warm up for a few "
-                "minutes (the die temperature is recorded). Keep clear of the legs.")
+        _prompt("Power the robot and let the IMU warm up for a few minutes (the die temperature "
+                "is recorded). Keep clear of the legs.")
 
-        def turn(heading):
-            if heading:
+        def turn(place, heading):
+            if place == "stand" and not heading:
+                _prompt("Rest the robot's body plate on a stand: a box with a flat top about 100 mm "
+                        "across, under the middle of the body, tall enough that no foot touches "
+                        "anything. Mark where the body sits on it.")
+            elif place == "stand":
+                _prompt(f"Turn the robot by {math.degrees(heading):.0f} deg about the vertical on the "
+                        f"stand, on the same spot (the same part of the plate on the same part of the "
+                        f"stand).")
+            elif not heading:
+                _prompt("Put the robot on its feet on a flat, firm floor, servos at the stance.")
+            else:
                 _prompt(f"Turn the robot by {math.degrees(heading):.0f} deg about the vertical, on "
                         f"the same spot (mark where its feet stand before turning).")
+
         recording = cal.run(turn)
     return _fit_and_write(model, recording, args)

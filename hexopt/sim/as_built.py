@@ -160,6 +160,12 @@ class AsBuiltSpec:
     com_offset_mm : tuple of 3 float
         ±, the body's centre of mass from the body centre (x, y, z), mm. [assumed] 5, 3, 3 mm:
         battery, BeagleBone and Maestro placed by hand on a 1.6 kg body.
+    plate_tilt_deg : float
+        Largest tilt of the body plate's underside, as a flat stand under its middle sees it,
+        against the body frame (the plane the model's hips are drawn in), °: a tilt by an
+        angle drawn uniformly in [0, this] about a horizontal axis drawn uniformly. [assumed]
+        0.05°: 0.1 mm of warp, burr or paint over the ~120 mm of plate a stand's top covers
+        (a laser-cut 3 mm plate). Only ``hexopt calibrate``'s stand step feels it.
     """
 
     servo_offset_deg: float = 1.0
@@ -187,6 +193,7 @@ class AsBuiltSpec:
     link_tolerance_mm: float = 0.2
     hip_position_tolerance_mm: float = 0.5
     com_offset_mm: tuple[float, float, float] = (5.0, 3.0, 3.0)
+    plate_tilt_deg: float = 0.05
 
     def __post_init__(self):
         for f in fields(self):
@@ -210,7 +217,7 @@ class AsBuiltSpec:
                    gyro_sensitivity_error=0.0, gyro_cross_axis=0.0,
                    imu_misalignment_deg=0.0, warmup_rise_c=0.0, ambient_c=(25.0, 25.0),
                    powered_for_s=(0.0, 0.0), link_tolerance_mm=0.0, hip_position_tolerance_mm=0.0,
-                   com_offset_mm=(0.0, 0.0, 0.0))
+                   com_offset_mm=(0.0, 0.0, 0.0), plate_tilt_deg=0.0)
 
     # derived servo figures (SI) ------------------------------------------------------------
 
@@ -280,6 +287,9 @@ class AsBuilt:
     gyro_scale : numpy.ndarray, shape (3, 3)
         Rate reading = ``gyro_scale @ angular velocity + bias``: 1 + sensitivity error on the
         diagonal, cross-axis sensitivities off it.
+    plate_tilt : numpy.ndarray, shape (3, 3)
+        Rotation from the plate underside's frame to the body frame: the underside's normal
+        is ``plate_tilt[:, 2]`` in body axes (what a stand under the body aligns with up).
     imu_misalignment : numpy.ndarray, shape (3, 3)
         Rotation from the IMU's actual axes to its axes as the model says: the IMU as mounted
         is ``model.imu_rotation @ imu_misalignment`` (IMU axes → body axes).
@@ -304,6 +314,7 @@ class AsBuilt:
     hip_positions: np.ndarray
     com_offset: np.ndarray
     gyro_scale: np.ndarray = field(default_factory=lambda: np.eye(3))
+    plate_tilt: np.ndarray = field(default_factory=lambda: np.eye(3))
     leg_names: tuple = field(default=("LF", "LM", "LR", "RF", "RM", "RR"))
 
     def __post_init__(self):
@@ -467,9 +478,9 @@ _DRAWN: dict = {}
 
 def _draw(model, build_seed, spec: AsBuiltSpec) -> AsBuilt:
     ss = np.random.SeedSequence([0 if build_seed is None else int(build_seed), BUILD_STREAM])
-    # a fourth child for the gyro's scale (added later: the first three streams, and so every
-    # robot drawn before, stay as they were)
-    r_servo, r_imu, r_geom, r_gyro = (np.random.default_rng(s) for s in ss.spawn(4))
+    # a fourth child for the gyro's scale and a fifth for the plate (added later: the first
+    # three streams, and so every robot drawn before, stay as they were)
+    r_servo, r_imu, r_geom, r_gyro, r_plate = (np.random.default_rng(s) for s in ss.spawn(5))
     n = len(model.servos)
 
     offset = _uniform(r_servo, math.radians(spec.servo_offset_deg), n)
@@ -497,11 +508,14 @@ def _draw(model, build_seed, spec: AsBuiltSpec) -> AsBuilt:
     gyro_scale = np.eye(3) + np.diag(_uniform(r_gyro, spec.gyro_sensitivity_error, 3))
     gyro_cross = _uniform(r_gyro, spec.gyro_cross_axis, (3, 3))
     gyro_scale += gyro_cross - np.diag(np.diag(gyro_cross))
+    plate_axis = r_plate.uniform(-math.pi, math.pi)
+    plate_tilt = tilt.axis_angle([math.cos(plate_axis), math.sin(plate_axis), 0.0],
+                                 r_plate.uniform(0.0, math.radians(spec.plate_tilt_deg)))
     return AsBuilt(build_seed=build_seed, spec=spec, servo_offset=offset, servo_gain=gain,
                    accel_offset=accel_offset, accel_scale=scale, accel_tempco=accel_tempco,
                    gyro_tempco=gyro_tempco, imu_misalignment=misalignment,
                    linkages=tuple(linkages), hip_positions=hips, com_offset=com,
-                   gyro_scale=gyro_scale, leg_names=tuple(model.leg_names))
+                   gyro_scale=gyro_scale, plate_tilt=plate_tilt, leg_names=tuple(model.leg_names))
 
 
 def die_temperature(t_s, conditions: RunConditions, spec: AsBuiltSpec):

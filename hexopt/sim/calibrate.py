@@ -1,13 +1,15 @@
 """``hexopt calibrate --sim``: the calibration procedure on the twin, behind the real drivers.
 
 The twin stands on a floor that is not quite level (:data:`FLOOR_INCLINATION`, in a direction
-drawn from the run seed), as a workshop floor is. For each heading of the reversal it is
-placed anew on the same spot turned by that heading (the same physical robot: the same build
-seed), which is what a builder does by turning the robot by hand. The run seed of the second
+drawn from the run seed), as a workshop floor is. First its body rests on a stand on that
+floor (:class:`hexopt.sim.stand.Stand`, its top parallel to the floor, tall enough that the
+legs hang free at the stance), then it stands on its feet. For each heading of each reversal
+it is placed anew on the same spot turned by that heading (the same physical robot: the same
+build seed), which is what a builder does by turning the robot by hand. The run seed of each
 placement differs, as the stop points of its servos and the gyro's bias would; its IMU does
 not power up again: it keeps the first placement's ambient temperature and warm-up, the time
-since power-on running on through the turn (:data:`TURN_S`), as on a robot that stays
-powered while the builder turns it. (Drawing the second placement's temperature anew, as a
+since power-on running on through each turn or move (:data:`TURN_S`), as on a robot that
+stays powered while the builder handles it. (Drawing the second placement's temperature anew, as a
 fresh twin run does, put the two halves of the reversal up to 12 °C apart: up to 0.3° of
 zero-g drift between them, which the reversal then reads as the robot's own tilt.)
 """
@@ -24,8 +26,11 @@ from hexopt.calibration.procedure import Calibrator, Recording
 
 #: The workshop floor's slope during calibration, rad (its direction is drawn per seed).
 FLOOR_INCLINATION = math.radians(0.5)
-#: Time the builder takes to turn the robot by 180° between the two headings, s. [assumed]
+#: Time the builder takes to turn the robot by 180°, or to move it from the stand to the floor, s.
+#: [assumed]
 TURN_S = 30.0
+#: The placements, in order: (where, heading) — the stand's reversal, then the floor's.
+PLACEMENTS = tuple(("stand", h) for h in pl.HEADINGS) + tuple(("floor", h) for h in pl.HEADINGS)
 
 
 @dataclass(frozen=True)
@@ -58,14 +63,16 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
     from hexopt.sim import Twin
     from hexopt.sim.as_built import RunConditions
     from hexopt.sim.run import twin_build
+    from hexopt.sim.stand import Stand
 
     build = twin_build(model, build_seed, ideal)
+    stand = Stand.for_model(model, *model.stance())
 
     floor_yaw = float(np.random.default_rng([seed, 0xCA1]).uniform(-math.pi, math.pi))
     recording, sim_time, conditions = Recording(), 0.0, None
-    for k, heading in enumerate(pl.HEADINGS):
+    for k, (place, heading) in enumerate(PLACEMENTS):
         with Twin(model, inclination=FLOOR_INCLINATION, yaw=floor_yaw + heading,
-                  seed=seed + 1000 * k, build=build) as twin:
+                  seed=seed + 1000 * k, build=build, stand=stand if place == "stand" else None) as twin:
             if conditions is not None:  # the same IMU, still powered: its temperature runs on
                 twin.conditions = conditions
                 # the gyro's turn-on bias is drawn anew with the placement's seed; its drift
@@ -76,8 +83,9 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
             imu = MPU6050(twin.i2c_bus, bus_id="twin", time_source=twin.clock.now, sleep=twin.clock.sleep)
             with Maestro(twin.maestro_port, device_number=device_number) as maestro:
                 t0 = twin.clock.now()
-                Calibrator(model, imu, maestro, ServoMap(model), now=twin.clock.now,
-                           sleep=twin.clock.sleep, recording=recording).run_heading(heading)
+                calibrator = Calibrator(model, imu, maestro, ServoMap(model), now=twin.clock.now,
+                                        sleep=twin.clock.sleep, recording=recording)
+                (calibrator.run_stand if place == "stand" else calibrator.run_heading)(heading)
                 sim_time += twin.clock.now() - t0
             if twin.conditions is not None:
                 conditions = RunConditions(ambient_c=twin.conditions.ambient_c,

@@ -115,8 +115,10 @@ def _f(x) -> str:
 
 
 def initial_qpos(model, inclination: float, yaw: float, knees, hips, config: TwinConfig,
-                 build=None) -> np.ndarray:
-    """qpos at t = 0: the body above the slope, feet ``drop_height_m`` above it.
+                 build=None, stand=None) -> np.ndarray:
+    """qpos at t = 0: the body above the slope, feet ``drop_height_m`` above it (with a
+    ``stand``, :class:`hexopt.sim.stand.Stand`: the plate's underside that far above the
+    stand's top, parallel to it).
 
     Layout: root (3 position + 4 quaternion), then per leg in ``model.leg_names`` order
     hip φ, arm β, foot −β. ``knees``, ``hips``: the true joint angles (rad); ``build``: the
@@ -124,12 +126,17 @@ def initial_qpos(model, inclination: float, yaw: float, knees, hips, config: Twi
     """
     knees = np.asarray(knees, dtype=float)
     hips = np.asarray(hips, dtype=float)
-    tips = feet(model, knees, hips) if build is None else build.feet(model, knees, hips)
-    n_feet, _ = tilt.fit_plane(tips)
-    R = world_from_body(inclination, yaw, n_feet)
     n = ground_normal(inclination, yaw)
-    lowest = min(float(n @ (R @ p)) for p in tips)
-    pos = n * (config.foot_radius_m + config.drop_height_m - lowest)
+    if stand is not None:
+        plate = np.eye(3) if build is None else build.plate_tilt
+        R = world_from_ground(inclination, yaw) @ _rz(yaw) @ plate.T
+        pos = n * (stand.height_m + model.body_size[2] / 2 + config.drop_height_m)
+    else:
+        tips = feet(model, knees, hips) if build is None else build.feet(model, knees, hips)
+        n_feet, _ = tilt.fit_plane(tips)
+        R = world_from_body(inclination, yaw, n_feet)
+        lowest = min(float(n @ (R @ p)) for p in tips)
+        pos = n * (config.foot_radius_m + config.drop_height_m - lowest)
     q = [*pos, *quat_from_matrix(R)]
     for i, (k, h) in enumerate(zip(knees, hips)):
         beta = arm_joint_angle(model, float(k)) if build is None else build.arm_angle(i, float(k))
@@ -139,7 +146,7 @@ def initial_qpos(model, inclination: float, yaw: float, knees, hips, config: Twi
 
 def twin_mjcf(model, inclination: float, yaw: float, stance_knees, stance_hips,
               config: TwinConfig = TwinConfig(), build=None, ground_turns: bool = False,
-              terrain=None) -> str:
+              terrain=None, stand=None) -> str:
     """MJCF text of the twin on a slope, starting (keyframe "init") at the given pose.
 
     Parameters
@@ -161,9 +168,13 @@ def twin_mjcf(model, inclination: float, yaw: float, stance_knees, stance_hips,
         A ground that is not one plane, as the height field "terrain" (its data goes into
         ``hfield_data`` after compiling: :meth:`hexopt.sim.Twin.__init__`); the robot is then
         placed by ``inclination`` and ``yaw`` as on a plane (0: flat, the ramp's start).
+    stand : hexopt.sim.stand.Stand, optional
+        A box on the ground under the body, which rests on it with its legs in the air
+        (``hexopt calibrate``'s stand step); None: the robot stands on its feet.
     """
     loaded = build is not None and not build.spec.rigid_servos
-    qpos0 = initial_qpos(model, inclination, yaw, stance_knees, stance_hips, config, build)  # 1. start pose
+    qpos0 = initial_qpos(model, inclination, yaw, stance_knees, stance_hips, config, build,  # 1. start pose
+                         stand)
     legs = "".join(_leg_bodies(model, leg, config, *_leg_geometry(model, i, build))          # 2. leg trees
                    for i, leg in enumerate(model.legs))
     equality = "\n".join(_parallelogram(leg.name, config) for leg in model.legs)             # 3. closed loops
@@ -171,7 +182,7 @@ def twin_mjcf(model, inclination: float, yaw: float, stance_knees, stance_hips,
     ctrl0 = [0.0 if loaded else qpos0[7 + 3 * i + j]                                      # 5. hold the pose
              for i in range(len(model.legs)) for j in (0, 1)]
     return _document(model, config, world_from_ground(inclination, yaw), qpos0, legs,        # 6. the file
-                     equality, actuators, ctrl0, build, ground_turns, terrain)
+                     equality, actuators, ctrl0, build, ground_turns, terrain, stand)
 
 
 def _leg_geometry(model, i: int, build):
@@ -266,7 +277,8 @@ def _turning_ground(c: TwinConfig, R_g) -> str:
 
 
 def _document(model, c: TwinConfig, R_g, qpos0, legs_xml: str, equality_xml: str,
-              actuator_xml: str, ctrl0, build=None, ground_turns: bool = False, terrain=None) -> str:
+              actuator_xml: str, ctrl0, build=None, ground_turns: bool = False, terrain=None,
+              stand=None) -> str:
     """The whole MJCF: options, defaults, ground, body with IMU site and legs, constraints."""
     asset = ground = ""
     if terrain is not None:
@@ -274,7 +286,11 @@ def _document(model, c: TwinConfig, R_g, qpos0, legs_xml: str, equality_xml: str
         asset, ground = f"  <asset>{a}</asset>\n", f"    {g}\n"
     elif not ground_turns:
         ground = _ground_geom(c, R_g, "    ")
+    if stand is not None:
+        ground += stand.mjcf(R_g, _ground_contact(c))
     bx, by, bz = model.body_size
+    plate = "" if build is None or np.array_equal(build.plate_tilt, np.eye(3)) \
+        else f' quat="{_f(quat_from_matrix(build.plate_tilt))}"'
     imu_quat = quat_from_matrix(model.imu_rotation if build is None else build.imu_rotation(model))
     damping = c.joint_damping if build is None or build.spec.rigid_servos \
         else build.spec.pin_damping_nms_per_rad
@@ -301,7 +317,7 @@ def _document(model, c: TwinConfig, R_g, qpos0, legs_xml: str, equality_xml: str
     <light name="sun" pos="0 0 2" dir="0 0 -1" directional="true"/>
 {ground}    <body name="body" pos="{_f(qpos0[:3])}" quat="{_f(qpos0[3:7])}">
       <freejoint name="root"/>{_body_inertial(model, build)}
-      <geom name="body_box" type="box" size="{bx / 2:.12g} {by / 2:.12g} {bz / 2:.12g}"
+      <geom name="body_box" type="box" size="{bx / 2:.12g} {by / 2:.12g} {bz / 2:.12g}"{plate}
             mass="{model.body_mass:.12g}" contype="2" conaffinity="1" condim="3"
             solref="{solref}" solimp="{solimp}" rgba="0.3 0.45 0.7 1"/>
       <site name="imu" pos="{_f(model.imu_position)}" quat="{_f(imu_quat)}" size="0.005"/>{legs_xml}

@@ -153,11 +153,14 @@ class Twin:
     """
 
     def __init__(self, model, *, inclination, yaw, seed=0, config=TwinConfig(), stance=None,
-                 build=None, ground_motion=None, terrain=None):
+                 build=None, ground_motion=None, terrain=None, stand=None):
         self.model = model
         #: A ground that is not one plane (:class:`hexopt.sim.terrain.Ramp`), None: the plane
         #: of ``inclination`` and ``yaw``.
         self.terrain = terrain
+        #: A box under the body (:class:`hexopt.sim.stand.Stand`): the body rests on it, legs in
+        #: the air; None: the robot stands on its feet.
+        self.stand = stand
         #: How the ground turns once :meth:`start_ground_motion` is called
         #: (:class:`hexopt.sim.ground_motion.GroundMotion`); None: it stands still.
         self.ground_motion = ground_motion
@@ -183,7 +186,8 @@ class Twin:
                 self.servos.setpoint = self.servos.angle.copy()
             knees, hips = self.servos.angle[1::2].copy(), self.servos.angle[0::2].copy()
         self.xml = mjcf.twin_mjcf(model, self.inclination, self.yaw, knees, hips, config, build,
-                                  ground_turns=ground_motion is not None, terrain=terrain)
+                                  ground_turns=ground_motion is not None, terrain=terrain,
+                                  stand=stand)
         self.mj_model = mujoco.MjModel.from_xml_string(self.xml)
         if terrain is not None:
             self.mj_model.hfield_data[:] = terrain.mjcf("")[2]
