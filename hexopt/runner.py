@@ -50,6 +50,7 @@ from hexopt.imu.errors import ImuError, NotStillError
 from hexopt.imu.attitude import tilt_angle
 from hexopt.imu.fusion import ComplementaryFilter
 from hexopt.levelling.band import Band
+from hexopt.levelling.carry import GyroCarry, fuse
 from hexopt.levelling.leveller import COMMAND, DONE, GIVE_UP, Leveller
 from hexopt.levelling.attitude import AttitudeLeveller, AttitudeTarget
 from hexopt.levelling.hold import HoldPolicy, filtered_stderr, predict_up, rms_and_max
@@ -241,6 +242,10 @@ class RunnerConfig:
     settle: bool = True
     #: Scale down a correction whose predecessor overshot (:data:`DAMPING_MIN`).
     damping: bool = True
+    #: Carry each still measurement across the next move with the gyro and fuse it, as a
+    #: prior, with the next measurement (:mod:`hexopt.levelling.carry`); False: every
+    #: measurement after a move starts from zero.
+    gyro_carry: bool = True
     still_timeout: float = 5.0      # give up waiting for stillness after this long
     move_timeout: float = 5.0       # give up waiting for the servos after this long
     poll_period: float | None = None  # sample period while the servos move (None: the IMU's)
@@ -369,6 +374,8 @@ class Runner:
         self._approach_sign = approach_signs(model, servo_map)
         #: The still samples of the gyro calibration: the first gravity measurement's start.
         self._still_samples = []
+        #: The last measurement carried across the move by the gyro (after :meth:`calibrate`).
+        self._carry = None
         #: Scale of the next correction (:data:`DAMPING_MIN`), and a note on why.
         self._damping, self._damping_note = 1.0, ""
         #: Standard error of the measurement before the last command, rad.
@@ -439,6 +446,8 @@ class Runner:
             else:
                 roll, pitch = tilt.paper_roll_pitch(s.accel)
             self.log.write(s.t_s, roll, pitch, self.iteration, self.knees, self.hips, "sample", sample=s)
+        if self._carry is not None:
+            self._carry.add(samples)
 
     def _timed_solve(self, model, knees, hips, up):
         t0 = time.perf_counter()
@@ -515,6 +524,9 @@ class Runner:
         self._calibrated = True
         self._still_samples = list(samples)  # the robot was still: the first measurement's start
         temp = float(np.mean([s.temp_c for s in samples]))
+        if self.config.gyro_carry:
+            self._carry = GyroCarry(self.gyro_bias, bias.stderr_rad_s, temp, 1.0 / self.imu.sample_rate_hz,
+                                    accel_from_gyro=self._imu_correction)
         detail = " ".join(f"{math.degrees(b):.4f}" for b in self.gyro_bias) + f" deg/s; IMU at {temp:.1f} C"
         if self.calibration is not None:
             note = self.calibration.temperature_note(temp)
@@ -545,6 +557,9 @@ class Runner:
         # measurement starts from them instead of from zero (then only once).
         window, self._still_samples = self._still_samples[-cfg.max_window:], []
         reuse = bool(window)
+        # What the gyro carried across the move since the last measurement: a prior, taken as
+        # the window starts (the body is still through the window: the estimator checks).
+        prior = None if self._carry is None else self._carry.prior()
         while True:
             if not reuse:
                 window += self._read(cfg.still_window)
@@ -553,12 +568,26 @@ class Runner:
                 est = estimator.estimate(window)
             except NotStillError as exc:
                 window = []
+                prior = None if self._carry is None else self._carry.prior()  # after the motion
                 if self.now() > deadline:
                     raise ImuError(f"the robot did not come to rest within {cfg.still_timeout:g} s "
                                    f"({exc})") from None
                 continue
-            absolute = tilt.paper_roll_pitch(est.up_imu)
             self._sample_stderr = est.stderr_rad * math.sqrt(est.n)  # per sample (hold mode)
+            carried = ""
+            if prior is not None:
+                fused = fuse(prior[0], prior[1], est.up_imu, est.stderr_rad)
+                if fused is None:
+                    carried = (f"; the gyro's prior ({math.degrees(prior[1]):.4f} deg) disagrees with "
+                               f"the new average by {math.degrees(tilt.angle_between(prior[0], est.up_imu)):.3f} "
+                               f"deg: not used")
+                    prior = None
+                else:
+                    carried = (f"; with the gyro's prior across the move (stderr "
+                               f"{math.degrees(prior[1]):.4f} deg; this window alone "
+                               f"{math.degrees(est.stderr_rad):.4f} deg)")
+                    est = self._with_up(est, *fused)
+            absolute = tilt.paper_roll_pitch(est.up_imu)
             if self.target is None:
                 roll, pitch = absolute
             else:  # the band's angles: the error from the target; the rest in its frame
@@ -567,14 +596,26 @@ class Runner:
                     or len(window) >= cfg.max_window):
                 if self._resync("during the measurement"):
                     window, deadline = [], self.now() + cfg.still_timeout  # measure the new pose
+                    prior = None if self._carry is None else self._carry.prior()  # the gyro saw it
                     continue
                 self._event("measure", f"{len(window)} samples, up stderr "
-                                       f"{math.degrees(est.stderr_rad):.4f} deg", *absolute)
+                                       f"{math.degrees(est.stderr_rad):.4f} deg{carried}", *absolute)
+                if self._carry is not None:
+                    self._carry.start(est.up_imu, est.stderr_rad, window[-1].t_s)
                 self.last_up = est.up_body  # the summary's ground estimate and margin
                 # what turned the body while it was "still": a moving ground's drift, the
                 # settle wait's zero after the next command (noise, ~0.003 deg/s, on still ground)
                 self._window_rate = np.mean([np.asarray(c.gyro, float) for c in window], axis=0) - self.gyro_bias
                 return est if self.target is None else self._target_estimate(est)
+
+    def _with_up(self, est, up_imu, stderr: float) -> "UpEstimate":
+        """``est`` with another gravity-up (IMU axes) and standard error."""
+        from hexopt.imu.attitude import body_roll_pitch
+
+        up_body = self.model.imu_rotation @ up_imu
+        roll, pitch = body_roll_pitch(up_body)
+        return dataclasses.replace(est, up_body=up_body, up_imu=up_imu, stderr_rad=stderr,
+                                   roll_rad=roll, pitch_rad=pitch)
 
     def _target_estimate(self, est) -> "UpEstimate":
         """``est`` seen from the commanded attitude: ``up_body`` turned into the target's frame

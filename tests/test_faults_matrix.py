@@ -55,7 +55,7 @@ def _explain(r, failed) -> str:
 #: disturbs the first measurement and the run ends levelled to the IMU with 0.49 deg of true
 #: tilt. Every other check of the row still holds (outcome, exit code, log, summary, nothing
 #: sent after a fault); every other as-built row must pass outright.
-AS_BUILT_TILT_SHORTFALL = {"push"}
+AS_BUILT_TILT_SHORTFALL: set = set()
 
 
 @pytest.mark.parametrize("robot", fm.ROBOTS)
