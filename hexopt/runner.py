@@ -51,6 +51,7 @@ from hexopt.imu.attitude import tilt_angle
 from hexopt.imu.fusion import ComplementaryFilter
 from hexopt.levelling.band import Band
 from hexopt.levelling.carry import GyroCarry, fuse
+from hexopt.levelling import sag_aim
 from hexopt.levelling.leveller import COMMAND, DONE, GIVE_UP, Leveller
 from hexopt.levelling.attitude import AttitudeLeveller, AttitudeTarget
 from hexopt.levelling.hold import HoldPolicy, filtered_stderr, predict_up, rms_and_max
@@ -246,6 +247,9 @@ class RunnerConfig:
     #: prior, with the next measurement (:mod:`hexopt.levelling.carry`); False: every
     #: measurement after a move starts from zero.
     gyro_carry: bool = True
+    #: With a calibration that carries the knees' sag (its ``[load]``), aim the rigid solver
+    #: so that the sagging robot lands level (:mod:`hexopt.levelling.sag_aim`).
+    sag_compensation: bool = True
     still_timeout: float = 5.0      # give up waiting for stillness after this long
     move_timeout: float = 5.0       # give up waiting for the servos after this long
     poll_period: float | None = None  # sample period while the servos move (None: the IMU's)
@@ -319,6 +323,9 @@ class Runner:
         self.calibration = calibration
         self._imu_correction = None
         self._limits_shrunk = False
+        #: The knees' sag under load (the calibration's ``[load]``) the solves aim for; None:
+        #: rigid legs, as the solver assumes.
+        self._sag = None
         if calibration is not None:
             from hexopt.servo import ServoMap
 
@@ -327,6 +334,7 @@ class Runner:
             self._limits_shrunk = bool(notes)
             servo_map = ServoMap.from_model(model2)
             model = model2
+            self._sag = calibration.sag() if config.sag_compensation else None
             self.summary.calibration = calibration_path or f"{calibration.model_name} ({calibration.date})"
             self.summary.calibration_notes = list(notes)
         self.model, self.imu, self.maestro, self.servo_map = model, imu, maestro, servo_map
@@ -451,7 +459,10 @@ class Runner:
 
     def _timed_solve(self, model, knees, hips, up):
         t0 = time.perf_counter()
-        result = self._solve(model, knees, hips, up)
+        if self._sag is None:
+            result = self._solve(model, knees, hips, up)
+        else:  # the same solver, aimed so that the sagging knees land level
+            result, up = sag_aim.aim(model, self._solve, knees, hips, up, self._sag)
         self.summary.solve_ms.append((time.perf_counter() - t0) * 1e3)
         result = self._within_limits(model, knees, hips, up, result)
         if result.knees is not None:
