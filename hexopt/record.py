@@ -21,7 +21,7 @@ from hexopt.errors import HexoptError
 
 #: The ``event`` column's values, in the order a run writes them (``sample`` rows aside).
 EVENTS = ("start", "pose", "gyro_bias", "levelling", "measure", "solve", "command",
-          "servos_stopped", "maestro_errors", "resync", "done", "give_up",
+          "servos_stopped", "maestro_errors", "resync", "probe", "done", "give_up",
           "hold", "relevel", "beyond_reach", "hold_end",  # hold mode (hexopt.levelling.hold)
           "reposition", "step", "lift", "swing", "lower", "contact", "step_end",  # hexopt.stepping
           "walk", "place",  # hexopt.walking

@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from hexopt.robot import tilt
+from hexopt.robot.kinematics import tip_height
 from hexopt.robot.servo import QUARTERS_PER_US
 from hexopt.errors import HexoptError
 from hexopt.imu import GravityEstimator, StillnessDetector, calibrate_gyro_bias
@@ -115,6 +116,20 @@ SETTLE_RATE_RAD_S = math.radians(0.2)
 #: correction of a calibrated robot leaves 5-7 % of it), so measuring a tilt far outside the
 #: band more precisely than 2 % of it only costs time; the next iteration measures precisely.
 CORRECTION_PRECISION = 0.02
+#: Before giving up, the runner checks that every knee still moves the body (:meth:`Runner._probe`):
+#: each knee in turn is moved by this much and back, toward extension (the foot pushes into the
+#: ground and must lift the body: a foot moved up could just leave the ground — measured on the
+#: as-built twin, retracting an uphill corner knee by 2° turned the body by 3 % of the
+#: prediction), or, at full extension, toward retraction; the body's turn is measured against
+#: what the model predicts for it, rad. 2° of knee is 20 µs, four dead bands: a move every
+#: servo makes for sure, which tilts the body by 0.1–0.5° (a corner leg most).
+PROBE_RAD = math.radians(2.0)
+#: A probe that turned the body by less than this fraction of its predicted turn (along it)
+#: "did not move the body": a jammed servo, or its foot off the ground.
+PROBE_FRACTION = 0.3
+#: Samples of each probe's measurement (1 s at 100 Hz: ~0.02° of standard error per axis, a
+#: fifth of the smallest predicted probe turn).
+PROBE_SAMPLES = 100
 #: Samples per settle chunk (50 ms at 100 Hz: several of the servo's 20 ms time constants).
 SETTLE_CHUNK = 5
 #: Samples per look at the attitude in hold mode (50 ms at 100 Hz): how often
@@ -153,6 +168,10 @@ class LevelSummary(RunSummary):
     calibration_notes : list of str
         What applying it changed that a builder must know (shrunk knee limits, a warning that
         the IMU is far from the calibration's temperature).
+    imu_reference_drift_bound_deg : float or None
+        How far the IMU's level reference may have drifted from the calibration's, per axis, at
+        the die temperature of this run's gyro calibration (0.5 mg/°C, datasheet §6.2): the
+        true tilt may exceed what the IMU reports by up to this; None without a calibration.
     ground_inclination_deg, ground_yaw_deg : float or None
         The slope under the feet at the end (:func:`hexopt.levelling.ground.estimate_ground`,
         from the last measured gravity-up and the pose held); the yaw (heading from uphill,
@@ -179,6 +198,7 @@ class LevelSummary(RunSummary):
 
     calibration: str | None = None
     calibration_notes: list = field(default_factory=list)
+    imu_reference_drift_bound_deg: float | None = None
     hold_s: float | None = None
     relevels: int = 0
     hold_tilt_rms_deg: float | None = None
@@ -250,6 +270,9 @@ class RunnerConfig:
     #: With a calibration that carries the knees' sag (its ``[load]``), aim the rigid solver
     #: so that the sagging robot lands level (:mod:`hexopt.levelling.sag_aim`).
     sag_compensation: bool = True
+    #: Before giving up as "beyond reach", move each knee a little and back and check the body
+    #: responds (:meth:`Runner._probe`): a jammed knee is then a fault, not "beyond reach".
+    probe_on_give_up: bool = True
     still_timeout: float = 5.0      # give up waiting for stillness after this long
     move_timeout: float = 5.0       # give up waiting for the servos after this long
     poll_period: float | None = None  # sample period while the servos move (None: the IMU's)
@@ -540,7 +563,8 @@ class Runner:
                                     accel_from_gyro=self._imu_correction)
         detail = " ".join(f"{math.degrees(b):.4f}" for b in self.gyro_bias) + f" deg/s; IMU at {temp:.1f} C"
         if self.calibration is not None:
-            note = self.calibration.temperature_note(temp)
+            self.summary.imu_reference_drift_bound_deg = math.degrees(self.calibration.reference_drift_bound(temp))
+            note = self.calibration.temperature_note(temp, self.config.tolerance)
             if note:
                 self.summary.calibration_notes.append(note)
                 detail += f"; warning: {note}"
@@ -881,6 +905,75 @@ class Runner:
                 f"{math.degrees(float(np.linalg.norm(after))):.2f} deg): a stalled or unpowered servo, "
                 f"a leg that slipped or lost the ground, or a calibration far off")
 
+    def _probe(self, est) -> None:
+        """Check that every knee still moves the body, before the run gives up.
+
+        Each knee in turn is moved by :data:`PROBE_RAD` toward extension (or, at full
+        extension, the other way; every pulse checked like any command) and back; when the body
+        did not follow, the other way too (a knee at its torque limit cannot push further down,
+        and an unloaded foot moved up just leaves the ground: a working servo moves the body in
+        one of the two directions, a jammed one in neither). The body's turn, measured over
+        :data:`PROBE_SAMPLES` still samples after the probe move against ``est`` (the
+        measurement the decision to give up was made on), is compared with the turn the model
+        predicts for that knee alone (:func:`hexopt.levelling.sag_aim.predicted_up`, loaded with
+        the calibration's sag, or without one with standard servos' compliance:
+        :func:`hexopt.calibration.estimate.nominal_sag`). Each probe is logged as a ``probe`` row.
+        Only when the run would give up as "beyond reach" (an iteration limit is the band's
+        business: near a tight band the dead band makes small corrections a lottery, and a
+        probe there only costs time).
+
+        Raises
+        ------
+        BodyResponseError
+            A knee's probes turned the body by less than :data:`PROBE_FRACTION` of the
+            prediction both ways: the message names the knee.
+        """
+        from hexopt.calibration.estimate import nominal_sag
+
+        sag = self._sag if self._sag is not None else nominal_sag(self.model)  # the servos are springs
+        base, hips = self.knees.copy(), self.hips.copy()
+        up0 = self._body_frame(est.up_body)
+        start = tilt_vector(up0)
+        estimator = GravityEstimator(self.model.imu_rotation, detector=self.detector, gyro_bias=self.gyro_bias)
+        self._expect = None
+        try:
+            for i, name in enumerate(self.model.leg_names):
+                lo, hi = self.model.knee_limits(name)
+                down = -math.copysign(PROBE_RAD, float(tip_height(self.model, name, base[i] + 1e-4)
+                                                       - tip_height(self.model, name, base[i] - 1e-4)))
+                tried = []
+                for step in (down, -down):  # toward extension first, then the other way
+                    if not lo <= base[i] + step <= hi:
+                        continue
+                    probe = base.copy()
+                    probe[i] += step
+                    predicted = tilt_vector(sag_aim.predicted_up(self.model, base, hips, probe, hips, up0, sag)) - start
+                    size = float(np.linalg.norm(predicted))
+                    self.command(probe, hips)
+                    after = estimator.estimate(self._read(PROBE_SAMPLES))
+                    along = float((tilt_vector(after.up_body) - start) @ predicted) / size if size > 0 else 0.0
+                    fraction = along / size if size > 0 else 1.0
+                    self._event("probe", f"{name}.knee by {math.degrees(step):+.1f} deg: the body turned "
+                                         f"{math.degrees(along):+.3f} deg of the {math.degrees(size):.3f} deg "
+                                         f"predicted ({100 * fraction:.0f} %)")
+                    self.command(base, hips)
+                    tried.append((step, along, size, fraction))
+                    if size < 5 * after.stderr_rad or fraction >= PROBE_FRACTION:
+                        break  # it moves the body (or the prediction is too small to judge)
+                else:
+                    if tried:
+                        step, along, size, fraction = tried[0]
+                        raise BodyResponseError(
+                            f"the body did not respond as commanded: probing the knees before giving "
+                            f"up, {name}.knee moved by "
+                            + " and by ".join(f"{math.degrees(t[0]):+.1f} deg turned the body by "
+                                              f"{math.degrees(t[1]):+.3f} deg of the {math.degrees(t[2]):.3f} deg "
+                                              f"predicted ({100 * t[3]:.0f} %)" for t in tried)
+                            + ": a stalled or unpowered servo, a foot off the ground or a leg that "
+                              "slipped (the robot does not stand as the model says)")
+        except NotStillError as exc:
+            raise ImuError(f"probing the knees: the body did not come to rest ({exc})") from None
+
     def _configure_servos(self) -> None:
         for ch in self.servo_map.channels:
             self.maestro.set_speed(ch, self.config.servo_speed)
@@ -955,6 +1048,8 @@ class Runner:
                     self._hold(s, est)
                 return
             if decision.action == GIVE_UP:
+                if self.config.probe_on_give_up and decision.result is not None:
+                    self._probe(est)  # "beyond reach": is every knee still moving the body?
                 s.outcome, s.message = "gave_up", decision.reason + self._target_note()
                 self._event("give_up", s.message + self._solve_note, roll, pitch)
                 if decision.knees is not None:  # hold the most level reachable pose

@@ -350,3 +350,9 @@ def test_temperature_warning(model):
     cal, _ = make_calibration(model)
     assert cal.temperature_note(33.0) is None
     assert "from the calibration's 31.5 C" in cal.temperature_note(45.0)
+    # 0.5 mg/C (datasheet: 35 mg over 0-70 C): 2 C is 0.057 deg, beyond half a +-0.035 band,
+    # within half a +-0.3 band
+    assert math.degrees(cal.reference_drift_bound(33.5)) == pytest.approx(math.degrees(math.atan(1e-3)), rel=1e-9)
+    assert cal.temperature_note(33.5, math.radians(0.3)) is None
+    note = cal.temperature_note(33.5, math.radians(0.035))
+    assert "0.057 deg" in note and "more than half the +-0.035 deg band" in note

@@ -356,3 +356,50 @@ def test_a_healthy_as_built_robot_never_trips_the_response_check(model, compiled
                       config=RunnerConfig(tolerance=math.radians(band_deg)))
     assert run.summary.outcome in ("done", "gave_up"), run.summary.message
     assert "did not respond" not in run.summary.message
+
+
+# -- probing the knees before "beyond reach" ---------------------------------------------------
+
+def _probe_rows(path):
+    with open(path) as f:
+        return [r for r in csv.DictReader(f) if r["event"] == "probe"]
+
+
+def test_a_jammed_knee_found_by_probing_is_a_fault_naming_it(model, compiled, tmp_path):
+    """The robot as drawn, a knee jammed halfway on the first move at a placement where the body
+    still turned most of the way (the response check passes) and the loop would end "beyond
+    reach": before giving up, the runner moves each knee and back, and a knee whose move does
+    not turn the body as the model predicts (either way) makes the run a fault. The knee it
+    names is the one it probed, not necessarily the jammed one: with one leg jammed the robot
+    stands on other feet than the model says, and another knee's move turns it the wrong way
+    (here LF's, with RR jammed)."""
+    from hexopt.sim.run import run_on_twin
+
+    yaw = math.radians(115.64223061779587)  # a placement of the twin benchmark where this happens
+    log = tmp_path / "stall.csv"
+    run = run_on_twin(model, inclination=SLOPE, yaw=yaw, seed=int(abs(yaw) * 1000) % 97, ideal=True,
+                      faults=("servo-stall",), log_path=str(log))
+    stalled = run.faults[0]["detail"].split()[0]  # "LF.knee (channel 1) stalled at ..."
+    assert stalled.endswith(".knee")
+    assert run.summary.outcome == "fault", run.summary.message
+    assert "did not respond as commanded: probing the knees" in run.summary.message
+    probes = _probe_rows(log)
+    named = run.summary.message.split("up, ")[1].split()[0]
+    assert probes and probes[-1]["detail"].startswith(named)
+    rows = read_log(str(log))
+    assert events(rows)[-2:] == ["fault", "end"]
+
+
+def test_beyond_reach_on_a_healthy_robot_probes_every_knee_and_gives_up(model, compiled, tmp_path):
+    """9.5 deg at yaw 45 is beyond the robot as drawn: every knee's probe moves the body, the
+    pose is back where it was, and the run gives up as beyond reach (exit 1), not a fault."""
+    from hexopt.sim.run import run_on_twin
+
+    log = tmp_path / "beyond.csv"
+    run = run_on_twin(model, inclination=math.radians(9.5), yaw=math.radians(45.0), seed=0, ideal=True,
+                      log_path=str(log))
+    assert run.summary.outcome == "gave_up" and "beyond reach" in run.summary.message
+    probes = _probe_rows(log)
+    assert sorted({p["detail"].split()[0] for p in probes}) == sorted(f"{n}.knee" for n in model.leg_names)
+    fractions = [float(p["detail"].split("(")[-1].split("%")[0]) for p in probes]
+    assert min(fractions) >= 30.0, fractions

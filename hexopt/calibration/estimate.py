@@ -201,6 +201,15 @@ def prior(model, prior_sigma=PRIOR_SIGMA) -> tuple[np.ndarray, np.ndarray]:
     return mean, sigma
 
 
+def nominal_sag(model):
+    """The knees' sag a model's robot has before any calibration: the compliance of standard
+    servos carrying its mass (the prior of :func:`prior`), the centre of mass at the body's
+    (:class:`hexopt.levelling.ground.Sag`)."""
+    from hexopt.levelling.ground import Sag
+
+    return Sag(compliance=float(prior(model)[0][ob.COMPLIANCE]), com_xy=(0.0, 0.0))
+
+
 def estimate(model, measurements: list[Measurement], *, prior_sigma=PRIOR_SIGMA,
              stop_point_noise: bool = True) -> Estimate:
     """Fit the calibration parameters to ``measurements``.

@@ -45,8 +45,12 @@ import numpy as np
 from hexopt.errors import HexoptError
 from hexopt.robot import tilt
 
-#: A temperature this far from the calibration's (°C) gets a warning: the MPU-6050's zero-g
-#: offset drifts up to ±35 mg over −40…85 °C (datasheet §6.2), 0.28 mg/°C ≈ 0.016°/°C.
+#: The MPU-6050's zero-g offset drifts by up to ±35 mg (X, Y) over 0…70 °C (datasheet §6.2,
+#: "Zero-G Level Change vs. Temperature"), taken as linear: 0.5 mg/°C, ≈ 0.029° of level
+#: reference per °C away from the calibration's temperature (a bound; the twin draws within it).
+ZERO_G_TEMPCO_MG_PER_C = 35.0 / 70.0
+#: Without a band to compare with, a temperature this far from the calibration's (°C) gets a
+#: warning (up to 0.14° of drift).
 TEMPERATURE_WARNING_C = 5.0
 
 
@@ -120,14 +124,25 @@ class Calibration:
         u0 = np.array([math.sin(r), math.sin(p), math.sqrt(max(0.0, 1 - math.sin(r) ** 2 - math.sin(p) ** 2))])
         return tilt.rotation_between(u0, model.imu_rotation.T @ tilt.Z)
 
-    def temperature_note(self, temperature_c: float) -> str | None:
-        """A warning when the IMU is far from the calibration temperature, else None."""
+    def reference_drift_bound(self, temperature_c: float) -> float:
+        """How far the IMU's level reference may have drifted at die temperature
+        ``temperature_c`` (°C) from the calibration's, per axis, rad
+        (:data:`ZERO_G_TEMPCO_MG_PER_C`)."""
+        return math.atan(ZERO_G_TEMPCO_MG_PER_C * 1e-3 * abs(temperature_c - self.temperature_c))
+
+    def temperature_note(self, temperature_c: float, tolerance: float | None = None) -> str | None:
+        """A warning when the IMU is far enough from the calibration temperature to matter,
+        else None: when the drift bound (:meth:`reference_drift_bound`) exceeds half the band
+        ``tolerance`` (rad), or without one, beyond :data:`TEMPERATURE_WARNING_C`."""
         d = temperature_c - self.temperature_c
-        if abs(d) <= TEMPERATURE_WARNING_C:
+        bound = self.reference_drift_bound(temperature_c)
+        if (bound <= 0.5 * tolerance) if tolerance is not None else abs(d) <= TEMPERATURE_WARNING_C:
             return None
+        versus = "" if tolerance is None else f", more than half the +-{math.degrees(tolerance):g} deg band"
         return (f"IMU at {temperature_c:.1f} C, {d:+.1f} C from the calibration's "
                 f"{self.temperature_c:.1f} C: its level reference may have drifted by up to "
-                f"{abs(d) * 0.016:.2f} deg (datasheet: 0.28 mg/C)")
+                f"{math.degrees(bound):.3f} deg (datasheet: {ZERO_G_TEMPCO_MG_PER_C:g} mg/C){versus}: "
+                f"calibrate at the temperature the robot works at")
 
     # -- file -------------------------------------------------------------------------------
 

@@ -133,6 +133,13 @@ class Leveller:
                 raise  # a solver failure on a reachable target is a real fault
             result = replace(result, status=f"{result.status} (the NLP failed: {exc})")
         self.iterations += 1
+        if not result.reachable and result.residual_tilt <= self.band.tolerance:
+            # at the envelope's edge: the most level pose is predicted inside the band, so it is
+            # a command like any other, and the next measurement judges it
+            return Decision(COMMAND, result.knees, result.hips, roll, pitch, self.iterations, result,
+                            f"iteration {self.iterations}: {where}, downhill {result.downhill}; at the "
+                            f"edge of reach: the most level pose leaves "
+                            f"{math.degrees(result.residual_tilt):.3f} deg, inside the {band} band")
         if not result.reachable:
             return Decision(GIVE_UP, result.knees, result.hips, roll, pitch, self.iterations, result,
                             f"slope beyond reach: the most level pose leaves "

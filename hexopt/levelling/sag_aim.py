@@ -21,6 +21,13 @@ solves again from the same pose: a fixed-point iteration whose fixed point the l
 predicts level. The sag changes far less with the pose than the kinematics do, so it
 contracts by about that ratio per pass; :data:`PASSES` passes. The solver and its generated
 code are unchanged.
+
+Only inside the envelope: when the rigid solve is already beyond reach, or the aimed one is,
+the rigid solve is returned. There the downhill legs stand at full extension, where the
+calibration's linear sag model is least accurate (the tip-height slope changes fastest there,
+and the calibration's poses stop at 2 % of the stroke): measured on the as-built twin, an aim
+beyond reach there predicted a 1° sag that was not there and left the body 0.8° off instead
+of the rigid pose's 0.4°.
 """
 
 from __future__ import annotations
@@ -64,18 +71,20 @@ def aim(model, solve, knees, hips, up, sag: Sag, passes: int = PASSES):
     Returns
     -------
     (LevellingResult, numpy.ndarray)
-        The last solve and the aimed up it was given (body frame). A solve without a pose
-        (``knees`` None) ends the passes.
+        The last solve and the aimed up it was given (body frame); the rigid solve and ``up``
+        when either is beyond reach (see the module doc).
     """
     up = tilt.unit(up)
+    rigid = result = solve(model, knees, hips, up)
+    if result.knees is None or not result.reachable:
+        return rigid, up
     n0R, n0L = feet_normal(model, knees, hips), feet_normal(model, knees, hips, sag=sag)
     aimed = up
-    result = solve(model, knees, hips, aimed)
     for _ in range(passes):
-        if result.knees is None:
-            break
         n1R = feet_normal(model, result.knees, result.hips)
         n1L = feet_normal(model, result.knees, result.hips, sag=sag)
         aimed = tilt.unit(_frame(n0R) @ _frame(n1R).T @ _frame(n1L) @ _frame(n0L).T @ up)
         result = solve(model, knees, hips, aimed)
+        if result.knees is None or not result.reachable:
+            return rigid, up
     return result, aimed
