@@ -962,7 +962,6 @@ class Runner:
                         break  # it moves the body (or the prediction is too small to judge)
                 else:
                     if tried:
-                        step, along, size, fraction = tried[0]
                         raise BodyResponseError(
                             f"the body did not respond as commanded: probing the knees before giving "
                             f"up, {name}.knee moved by "

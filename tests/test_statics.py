@@ -43,8 +43,10 @@ def test_loads_balance_the_weight_and_its_moment(points, tx, ty):
     up = np.array([tx, ty, 1.0])
     com = np.array([0.0, 0.0, 0.0])
     loads = statics.vertical_loads(feet, com, up, 15.0)
-    if loads.min() < 0 or np.linalg.matrix_rank(np.c_[feet[:, :2], np.ones(len(feet))]) < 3:
-        return  # tipping or collinear feet: no balance to check
+    # tipping, or collinear feet (to within a micrometre: hypothesis found feet 1e-9 m off a
+    # line, where the loads are conditioned so badly that the moment is only good to 1e-8)
+    if loads.min() < 0 or np.linalg.svd(np.c_[feet[:, :2], np.ones(len(feet))], compute_uv=False)[-1] < 1e-6:
+        return
     assert loads.sum() == pytest.approx(15.0, rel=1e-9)
     np.testing.assert_allclose(_moments(feet, loads, com, up), 0.0, atol=1e-9)
 
