@@ -30,7 +30,7 @@ CALIBRATION := $(BUILD)/calibration.toml
 
 calibration: $(CALIBRATION)
 
-$(CALIBRATION): $(MODEL) $(STAMP) $(wildcard hexopt/calibration/*.py) hexopt/sim/calibrate.py
+$(CALIBRATION): $(MODEL) $(STAMP) $(wildcard hexopt/calibration/*.py) hexopt/sim/calibrate.py hexopt/sim/stand.py hexopt/sim/as_built.py
 	@mkdir -p $(BUILD)
 	$(PY) -m hexopt calibrate --sim --build-seed 0 -o $@ --json $(BUILD)/calibration.json
 

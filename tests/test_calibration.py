@@ -281,6 +281,8 @@ def test_file_round_trip(model, tmp_path):
         assert back.knee_gain[leg] == pytest.approx(cal.knee_gain[leg], abs=1e-6)
         assert back.knee_offset[leg] == pytest.approx(cal.knee_offset[leg], abs=D(1e-5))
     assert back.imu_level == pytest.approx(cal.imu_level, abs=D(1e-5))
+    assert cal.imu_tilt_sensitivity is not None
+    assert back.imu_tilt_sensitivity == pytest.approx(cal.imu_tilt_sensitivity, abs=1e-6)
 
 
 def test_a_calibration_for_another_model_is_refused(model, model_text, tmp_path):
@@ -298,7 +300,10 @@ def test_a_calibration_for_another_model_is_refused(model, model_text, tmp_path)
     ("[knee_offset_deg]", "[knee_offsets]", r"\[knee_offset_deg\] is missing"),
     ("level_roll_deg = ", "level_roll_deg = nan #", "imu.level_roll_deg: expected a finite number"),
     ("model_name", "# model_name", "model_name: expected a string"),
-], ids=["gain-out-of-range", "missing-table", "nan", "missing-key"])
+    ("tilt_sensitivity = [", "tilt_sensitivity = [0.5, 0, 0, 0] # [", "imu.tilt_sensitivity = .*an entry beyond"),
+    ("tilt_sensitivity = [", "tilt_sensitivity = [[0.0], ", "imu.tilt_sensitivity: expected 4 numbers"),
+], ids=["gain-out-of-range", "missing-table", "nan", "missing-key", "sensitivity-too-big",
+        "sensitivity-shape"])
 def test_malformed_files_name_the_key(model, tmp_path, old, new, match):
     cal, _ = make_calibration(model)
     text = cal.to_toml()
@@ -344,6 +349,41 @@ def test_imu_correction_maps_the_level_reading_onto_a_perfect_imu(model):
     u0 = np.array([math.sin(r), math.sin(p), math.sqrt(1 - math.sin(r) ** 2 - math.sin(p) ** 2)])
     assert tilt.paper_roll_pitch(u0) == pytest.approx((r, p), abs=1e-12)
     assert C @ u0 == pytest.approx(model.imu_rotation.T @ tilt.Z, abs=1e-12)
+
+
+@pytest.mark.parametrize("roll_deg,pitch_deg", [(5.0, -3.0), (-1.0, 7.0), (0.3, 0.2)],
+                         ids=["5,-3", "-1,7", "small"])
+def test_imu_correction_undoes_the_tilt_sensitivity(model, roll_deg, pitch_deg):
+    """What the measurement model says the IMU reads — (I + E) × the true paper roll and pitch +
+    the level reference — comes back as the true roll and pitch through imu_correction, to its
+    linearisation (a rotation for the reference, a scale of x and y against z for E: 0.005 deg
+    at 5 deg here, against 0.1-0.2 deg that E moves), and not without E."""
+    from hexopt.calibration.file import Calibration
+
+    th = np.array(ob.nominal_parameters())
+    th[ob.LEVEL] = np.radians([1.2, -0.8])
+    th[ob.IMU_SCALE] = [0.025, -0.012, 0.01, -0.02]
+    truth = np.radians([roll_deg, pitch_deg])
+    read_ = truth + np.reshape(th[ob.IMU_SCALE], (2, 2)) @ truth + th[ob.LEVEL]
+    cal, _ = make_calibration(model)
+    cal = dataclasses.replace(cal, imu_level=tuple(th[ob.LEVEL]), imu_tilt_sensitivity=tuple(th[ob.IMU_SCALE]))
+    raw = _vector_of_paper(*read_)
+    back = tilt.paper_roll_pitch(cal.imu_correction(model) @ raw)
+    np.testing.assert_allclose(back, truth, atol=D(0.01))
+    plain = dataclasses.replace(cal, imu_tilt_sensitivity=None)
+    off = np.subtract(tilt.paper_roll_pitch(plain.imu_correction(model) @ raw), truth)
+    if max(abs(roll_deg), abs(pitch_deg)) > 1:
+        assert np.abs(off).max() > D(0.05)
+    assert isinstance(cal, Calibration)
+
+
+def _vector_of_paper(roll, pitch):
+    """The unit vector whose paper eqs. 1-2 are (roll, pitch) (fixed point on tan)."""
+    x, y = math.tan(roll), math.tan(pitch)
+    for _ in range(60):
+        x = math.tan(roll) * math.sqrt(y * y + 1)
+        y = math.tan(pitch) * math.sqrt(x * x + 1)
+    return tilt.unit([x, y, 1.0])
 
 
 def test_temperature_warning(model):

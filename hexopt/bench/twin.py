@@ -68,7 +68,7 @@ def calibrate_build(job) -> str:
     method = f"{METHOD}; {CALIBRATION_RUN}, build seed {build_seed}"
     try:
         cached = read(path, model)
-        if cached.method == method and cached.sag() is not None:  # this method, with [load]
+        if cached.method == method and cached.sag() is not None and cached.imu_tilt_sensitivity is not None:
             return str(path)
     except CalibrationFileError:
         pass  # missing, stale or another model's: calibrate (also when made by another method)

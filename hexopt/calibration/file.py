@@ -78,6 +78,10 @@ class Calibration:
     knee_compliance: float | None = None
     #: Centre of mass (x, y) in the body frame, m (``[load] com_mm``), None without it.
     com_xy: tuple[float, float] | None = None
+    #: The accelerometer's tilt sensitivity E (the fit's 2×2, row-major: roll from roll, roll
+    #: from pitch, pitch from roll, pitch from pitch; the reading is (I + E) × the true paper
+    #: roll and pitch + the level reference), ``[imu] tilt_sensitivity``; None without it.
+    imu_tilt_sensitivity: tuple[float, float, float, float] | None = None
 
     def sag(self):
         """The feet's sag under load (:class:`hexopt.levelling.ground.Sag`) for the ground
@@ -118,6 +122,19 @@ class Calibration:
         return dataclasses.replace(model, legs=tuple(legs)), notes
 
     def imu_correction(self, model) -> np.ndarray:
+        """(3, 3) linear map in IMU axes for every raw accelerometer vector: the rotation taking
+        what the IMU reads on a level body onto what a perfectly mounted IMU reads there
+        (``model.imu_rotation.T @ z``), then, with ``imu_tilt_sensitivity``, (I + E)⁻¹ on the
+        two tilt components (x and y against z: for the paper's small angles, roll ≈ x/z and
+        pitch ≈ y/z), so that a tilt reads as large as the gains calibrated with it say."""
+        R = self._level_rotation(model)
+        if self.imu_tilt_sensitivity is None:
+            return R
+        S = np.eye(3)  # E is in the IMU's axes, whose z is the body's on every model here
+        S[:2, :2] = np.linalg.inv(np.eye(2) + np.reshape(self.imu_tilt_sensitivity, (2, 2)))
+        return S @ R
+
+    def _level_rotation(self, model) -> np.ndarray:
         """(3, 3) rotation in IMU axes taking what the IMU reads on a level body onto what a
         perfectly mounted IMU reads there (``model.imu_rotation.T @ z``)."""
         r, p = self.imu_level
@@ -159,6 +176,8 @@ class Calibration:
                f"level_pitch_deg = {deg(self.imu_level[1]):.5f}\n",
                f"level_roll_sigma_deg = {deg(self.imu_level_sigma[0]):.5f}\n",
                f"level_pitch_sigma_deg = {deg(self.imu_level_sigma[1]):.5f}\n",
+               *([] if self.imu_tilt_sensitivity is None else [
+                   "tilt_sensitivity = [" + ", ".join(f"{v:.6f}" for v in self.imu_tilt_sensitivity) + "]\n"]),
                table("knee_gain", self.knee_gain, lambda v: f"{v:.6f}"),
                table("knee_gain_sigma", self.knee_gain_sigma, lambda v: f"{v:.6f}"),
                table("knee_offset_deg", self.knee_offset, lambda v: f"{deg(v):.5f}"),
@@ -219,6 +238,21 @@ def _load(path, doc) -> dict:
     return {"knee_compliance": kappa, "com_xy": (xy[0] * 1e-3, xy[1] * 1e-3)}
 
 
+def _tilt_sensitivity(path, imu: dict):
+    """``[imu] tilt_sensitivity`` (optional): four finite numbers, each within ±0.2 (the
+    datasheet allows ±3 % and ±2 %)."""
+    v = imu.get("tilt_sensitivity")
+    if v is None:
+        return None
+    if not isinstance(v, list) or len(v) != 4:
+        raise CalibrationFileError(f"{path}: imu.tilt_sensitivity: expected 4 numbers "
+                                   f"[roll-roll, roll-pitch, pitch-roll, pitch-pitch], got {v!r}")
+    out = tuple(_number(path, {"tilt_sensitivity": x}, "tilt_sensitivity", "imu.") for x in v)
+    if max(abs(x) for x in out) > 0.2:
+        raise CalibrationFileError(f"{path}: imu.tilt_sensitivity = {list(out)}: an entry beyond +-0.2")
+    return out
+
+
 def read(path, model) -> Calibration:
     """Load a calibration file and check it against ``model``.
 
@@ -252,6 +286,7 @@ def read(path, model) -> Calibration:
         knee_offset=_per_leg(path, doc, "knee_offset_deg", legs, lo=-15.0, hi=15.0, unit=math.pi / 180),
         knee_offset_sigma=_per_leg(path, doc, "knee_offset_sigma_deg", legs, lo=0.0, hi=15.0, unit=math.pi / 180),
         unobserved=tuple(doc.get("unobserved", {}).get("combinations", ())),
+        imu_tilt_sensitivity=_tilt_sensitivity(path, imu),
         **_load(path, doc))
     for i, v in enumerate(cal.imu_level):
         if abs(v) > rad(10.0):

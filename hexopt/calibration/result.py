@@ -25,7 +25,8 @@ def calibration_from(model, est: Estimate, *, temperature_c: float, method: str)
         knee_offset={n: float(v) for n, v in zip(legs, th[ob.OFFSET])},
         knee_offset_sigma={n: float(v) for n, v in zip(legs, sg[ob.OFFSET])},
         unobserved=est.unobserved,
-        knee_compliance=float(th[ob.COMPLIANCE]), com_xy=(float(th[ob.COM][0]), float(th[ob.COM][1])))
+        knee_compliance=float(th[ob.COMPLIANCE]), com_xy=(float(th[ob.COM][0]), float(th[ob.COM][1])),
+        imu_tilt_sensitivity=tuple(float(v) for v in th[ob.IMU_SCALE]))
 
 
 def report(cal: Calibration, *, truth: dict | None = None, extra: dict | None = None) -> dict:

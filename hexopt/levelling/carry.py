@@ -26,8 +26,10 @@ rate); a world-fixed vector seen from the turning body evolves as du/dt = −ω 
 (:func:`hexopt.levelling.hold.predict_up`). A saturated gyro sample makes the carry unusable
 until the next start.
 
-Frames: the gyro's IMU axes; ``accel_from_gyro`` (the calibration's accelerometer correction,
-a small rotation) takes them to the frame the accelerometer's corrected vectors are in.
+Frames: the gyro's IMU axes; ``accel_from_gyro`` (the calibration's accelerometer correction:
+a small rotation and a tilt scale, :meth:`hexopt.calibration.file.Calibration.imu_correction`)
+takes a raw accelerometer vector to the corrected one the estimates are; the gyro's turn is
+applied to the raw vector, between the two.
 """
 
 from __future__ import annotations
@@ -67,8 +69,8 @@ class GyroCarry:
     sample_period_s : float
         The IMU's sample period, s (for gaps).
     accel_from_gyro : array_like, shape (3, 3), optional
-        Rotation from the gyro's axes to the frame of the accelerometer vectors the estimates
-        are in (the calibration's correction); identity by default.
+        The linear map from a raw accelerometer vector (the gyro's axes) to the corrected one
+        the estimates are in (the calibration's correction); identity by default.
     """
 
     def __init__(self, gyro_bias, bias_stderr, bias_temp_c: float, sample_period_s: float,
@@ -121,8 +123,7 @@ class GyroCarry:
         if self._start is None or self._saturated:
             return None
         up0, se0 = self._start
-        R = self.C @ self._R @ self.C.T
-        up = R.T @ up0
+        up = tilt.unit(self.C @ (self._R.T @ np.linalg.solve(self.C, up0)))
         net = float(np.linalg.norm(_rotation_vector(self._R)))
         elapsed = self._t - self._t0
         bias = math.hypot(self.bias_stderr, ZRO_TEMPCO_RAD_S_PER_C * (self._temp_c - self.bias_temp_c))
