@@ -25,17 +25,20 @@ import numpy as np
 from hexopt.calibration import observation as ob
 from hexopt.errors import HexoptError
 
-#: A standard analog servo's closed-loop stiffness at its shaft, N·m/rad: stall torque about
-#: 0.3 N·m (3 kg·cm at 4.8 V, Hitec HS-311 / Futaba S3111 class) reached at about 6° of position
-#: error. The prior of the compliance κ = weight / stiffness is centred on it (±50 %).
 #: What the calibration does, written into every calibration file (``method``): the plan and
 #: the fit. Change it with the method; the twin benchmark remakes a cached calibration whose
 #: ``method`` is another.
 METHOD = ("reversal at two headings with the body on a stand, then on the feet over a planned set "
           "of poses (feet on level planes at three stance heights and on tilted planes); nonlinear "
           "least squares on the model's kinematics with compliant knees, the feet's height and "
-          "linkage errors, the plate's tilt and the accelerometer's tilt sensitivity")
-STANDARD_SERVO_STIFFNESS_NM_PER_RAD = 0.3 / math.radians(6.3)
+          "linkage errors, the plate's tilt and the accelerometer's tilt sensitivity; the "
+          "compliance's prior from the model's servos")
+#: Position error at which an analog servo's amplifier reaches full drive, rad: its closed-loop
+#: stiffness at the shaft is the stall torque over it (the model's ``[servos] stall_torque_Nm``:
+#: 0.294 N·m for the HS-311 class, 2.7 N·m/rad; 0.755 N·m for the HS-645MG, 6.9 N·m/rad). The
+#: prior of the compliance κ = weight / stiffness is centred on it (±50 %). [assumed] 6.3°, the
+#: figure the twin's servos are built with (:class:`hexopt.sim.as_built.AsBuiltSpec`).
+PROPORTIONAL_BAND_RAD = math.radians(6.3)
 #: Relative 1σ of that prior.
 COMPLIANCE_PRIOR_RELATIVE = 0.5
 #: Prior 1σ per parameter: level reference 3° (zero-g offsets ±50 mg are up to 2.9°, plus
@@ -189,11 +192,11 @@ def _describe(v: np.ndarray) -> str:
 
 
 def prior(model, prior_sigma=PRIOR_SIGMA) -> tuple[np.ndarray, np.ndarray]:
-    """(mean, 1σ) of the priors: the robot as drawn, with the compliance of standard servos
-    carrying the model's mass (κ₀ = m g / :data:`STANDARD_SERVO_STIFFNESS_NM_PER_RAD`, rad/m,
-    1σ :data:`COMPLIANCE_PRIOR_RELATIVE` of it; a 1σ given in ``prior_sigma`` wins)."""
+    """(mean, 1σ) of the priors: the robot as drawn, with the compliance of the model's servos
+    carrying its mass (κ₀ = m g / (stall torque / :data:`PROPORTIONAL_BAND_RAD`), rad/m, 1σ
+    :data:`COMPLIANCE_PRIOR_RELATIVE` of it; a 1σ given in ``prior_sigma`` wins)."""
     mean = np.array(ob.nominal_parameters())
-    kappa0 = model.body_mass * 9.80665 / STANDARD_SERVO_STIFFNESS_NM_PER_RAD
+    kappa0 = model.body_mass * 9.80665 / (model.stall_torque / PROPORTIONAL_BAND_RAD)
     mean[ob.COMPLIANCE] = kappa0
     sigma = np.array(prior_sigma, float)
     if not math.isfinite(sigma[ob.COMPLIANCE]):
@@ -249,7 +252,12 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=PRIOR_SIGMA,
         new_cost = float(r_new @ r_new)
         if new_cost < cost:
             theta, r, J, lam = theta + step, r_new, J_new, lam / 3
-            converged = cost - new_cost < 1e-9 * max(cost, 1.0)
+            # converged: the cost (χ²) falls by less than a millionth, or the step is a
+            # ten-thousandth of every parameter's prior σ. (At 1e-9 the HS-645MG model's fit
+            # crept for 1374 Gauss-Newton steps along its unobserved common knee offset, each
+            # 0.05σ and 1e-5 of χ², statistically nothing.)
+            converged = (cost - new_cost < 1e-6 * max(cost, 1.0)
+                         or float(np.abs(step / sigma0).max()) < 1e-4)
             cost = new_cost
             if converged or np.abs(step).max() < 1e-12:
                 break
