@@ -29,6 +29,12 @@ after every command it checks that the body turned as the solve predicted
 (:data:`RESPONSE_FRACTION`, :data:`RESPONSE_SHORTFALL_RAD`); the IMU driver never returns
 stale data and the measurements refuse a dead, constant or implausible sensor. After a fault
 nothing more is commanded.
+
+What is already known is used (docs/design.md §10.6): each still measurement is carried across
+the next move by the gyro and fused with the next one (:mod:`hexopt.levelling.carry`); with a
+calibration that carries the knees' sag, the rigid solver is aimed so that the loaded robot
+lands level (:mod:`hexopt.levelling.sag_aim`); and before giving up as "beyond reach" every
+knee is probed (:meth:`Runner._probe`), so a jammed knee is a fault.
 """
 
 from __future__ import annotations
@@ -112,8 +118,9 @@ RESPONSE_SHORTFALL_RAD = math.radians(1.0)
 SETTLE_RATE_RAD_S = math.radians(0.2)
 #: A correction of tilt c lands no better than about this fraction of c (servo gains known to
 #: ~1 % rms after calibration, stated goal of hexopt calibrate; knee sag under a changing load
-#: and the ±0.2 mm link tolerances, not calibrated, add a few per cent: on the twin the first
-#: correction of a calibrated robot leaves 5-7 % of it), so measuring a tilt far outside the
+#: and the ±0.2 mm link tolerances add a few per cent: on the twin the first correction of a
+#: calibrated robot leaves 1-2 % of it with the sag aim on the best-calibrated robots, a few per
+#: cent on others, 5-7 % without the aim), so measuring a tilt far outside the
 #: band more precisely than 2 % of it only costs time; the next iteration measures precisely.
 CORRECTION_PRECISION = 0.02
 #: Before giving up, the runner checks that every knee still moves the body (:meth:`Runner._probe`):
@@ -559,8 +566,9 @@ class Runner:
         self._still_samples = list(samples)  # the robot was still: the first measurement's start
         temp = float(np.mean([s.temp_c for s in samples]))
         if self.config.gyro_carry:
+            offset = {} if self.calibration is None else {"offset_rad": math.hypot(*self.calibration.imu_level)}
             self._carry = GyroCarry(self.gyro_bias, bias.stderr_rad_s, temp, 1.0 / self.imu.sample_rate_hz,
-                                    accel_from_gyro=self._imu_correction)
+                                    accel_from_gyro=self._imu_correction, **offset)
         detail = " ".join(f"{math.degrees(b):.4f}" for b in self.gyro_bias) + f" deg/s; IMU at {temp:.1f} C"
         if self.calibration is not None:
             self.summary.imu_reference_drift_bound_deg = math.degrees(self.calibration.reference_drift_bound(temp))

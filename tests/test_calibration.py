@@ -359,6 +359,7 @@ def test_imu_correction_undoes_the_tilt_sensitivity(model, roll_deg, pitch_deg):
     linearisation (a rotation for the reference, a scale of x and y against z for E: 0.005 deg
     at 5 deg here, against 0.1-0.2 deg that E moves), and not without E."""
     from hexopt.calibration.file import Calibration
+    from hexopt.levelling.attitude import up_from_paper_roll_pitch
 
     th = np.array(ob.nominal_parameters())
     th[ob.LEVEL] = np.radians([1.2, -0.8])
@@ -367,7 +368,7 @@ def test_imu_correction_undoes_the_tilt_sensitivity(model, roll_deg, pitch_deg):
     read_ = truth + np.reshape(th[ob.IMU_SCALE], (2, 2)) @ truth + th[ob.LEVEL]
     cal, _ = make_calibration(model)
     cal = dataclasses.replace(cal, imu_level=tuple(th[ob.LEVEL]), imu_tilt_sensitivity=tuple(th[ob.IMU_SCALE]))
-    raw = _vector_of_paper(*read_)
+    raw = up_from_paper_roll_pitch(*read_)
     back = tilt.paper_roll_pitch(cal.imu_correction(model) @ raw)
     np.testing.assert_allclose(back, truth, atol=D(0.01))
     plain = dataclasses.replace(cal, imu_tilt_sensitivity=None)
@@ -375,15 +376,6 @@ def test_imu_correction_undoes_the_tilt_sensitivity(model, roll_deg, pitch_deg):
     if max(abs(roll_deg), abs(pitch_deg)) > 1:
         assert np.abs(off).max() > D(0.05)
     assert isinstance(cal, Calibration)
-
-
-def _vector_of_paper(roll, pitch):
-    """The unit vector whose paper eqs. 1-2 are (roll, pitch) (fixed point on tan)."""
-    x, y = math.tan(roll), math.tan(pitch)
-    for _ in range(60):
-        x = math.tan(roll) * math.sqrt(y * y + 1)
-        y = math.tan(pitch) * math.sqrt(x * x + 1)
-    return tilt.unit([x, y, 1.0])
 
 
 def test_temperature_warning(model):

@@ -75,14 +75,19 @@ def test_the_bias_is_removed():
 
 
 def test_the_stated_uncertainty_grows_with_the_turn_the_time_and_the_temperature():
-    """σ² = σ0² + (k θ)² + 2 (σ_b t)² (+ gaps): each term alone, by its formula."""
+    """σ² = σ0² + ((k ⊕ b) θ)² + 2 (σ_b t)² (+ gaps): each term alone, by its formula."""
     se0, sb = D(0.01), D(0.004)
-    c = cy.GyroCarry(np.zeros(3), [sb] * 3, 25.0, 0.01)
+    c = cy.GyroCarry(np.zeros(3), [sb] * 3, 25.0, 0.01, offset_rad=0.0)
     c.start(UP0, se0, 0.0)
     c.add(samples(lambda t: D(np.array([5.0, 0.0, 0.0])), 1.0))  # 5 deg about x
     _, se = c.prior()
     expect = math.sqrt(se0 ** 2 + (cy.SCALE_TOLERANCE * D(5.0)) ** 2 + 2 * (sb * 1.0) ** 2)
     assert se == pytest.approx(expect, rel=1e-6)
+    offset = cy.GyroCarry(np.zeros(3), [sb] * 3, 25.0, 0.01)  # the datasheet's zero-g bound
+    offset.start(UP0, se0, 0.0)
+    offset.add(samples(lambda t: D(np.array([5.0, 0.0, 0.0])), 1.0))
+    k = math.hypot(cy.SCALE_TOLERANCE, cy.UNCALIBRATED_OFFSET_RAD)
+    assert offset.prior()[1] == pytest.approx(math.sqrt(se0 ** 2 + (k * D(5.0)) ** 2 + 2 * sb ** 2), rel=1e-6)
     warm = cy.GyroCarry(np.zeros(3), [sb] * 3, 25.0, 0.01)
     warm.start(UP0, se0, 0.0)
     warm.add(samples(lambda t: np.zeros(3), 2.0, temp=lambda t: 25.0 + t))  # 2 °C warmer
@@ -92,7 +97,7 @@ def test_the_stated_uncertainty_grows_with_the_turn_the_time_and_the_temperature
 
 
 def test_a_gap_between_reads_adds_what_it_may_have_missed():
-    c = cy.GyroCarry(np.zeros(3), np.zeros(3), 25.0, 0.01)
+    c = cy.GyroCarry(np.zeros(3), np.zeros(3), 25.0, 0.01, offset_rad=0.0)
     c.start(UP0, D(0.01), 0.0)
     c.add([S(0.01, np.zeros(3)), S(0.05, D(np.array([10.0, 0, 0])))])  # 40 ms gap
     _, se = c.prior()

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from hexopt.levelling import sag_aim
+from hexopt.levelling.attitude import up_from_paper_roll_pitch
 from hexopt.levelling.closed_form import solve_levelling_closed_form
 from hexopt.levelling.ground import Sag
 from hexopt.robot import tilt
@@ -69,19 +70,9 @@ def test_predicted_up_matches_the_calibrations_measurement_model(model):
     theta[ob.SLOPE] = np.radians([3.0, -2.0])
     r0 = ob.predicted_reading(model, knees0, hips, 0.0, list(theta))
     r1 = ob.predicted_reading(model, knees1, hips, 0.0, list(theta))
-    up0 = model.imu_rotation @ _up_from_paper(*r0)
+    up0 = model.imu_rotation @ up_from_paper_roll_pitch(*r0)
     up1 = sag_aim.predicted_up(model, knees0, hips, knees1, hips, up0, SAG)
     np.testing.assert_allclose(tilt.paper_roll_pitch(model.imu_rotation.T @ up1), r1, atol=1e-9)
-
-
-def _up_from_paper(roll, pitch):
-    """The unit vector (IMU axes) whose paper eqs. 1-2 are (roll, pitch)."""
-    x, y = math.tan(roll), math.tan(pitch)
-    # roll = atan(x / sqrt(y² + z²)), pitch = atan(y / sqrt(x² + z²)), with z = 1: solve
-    for _ in range(50):
-        x = math.tan(roll) * math.sqrt(y * y + 1)
-        y = math.tan(pitch) * math.sqrt(x * x + 1)
-    return tilt.unit([x, y, 1.0])
 
 
 @pytest.mark.sim

@@ -18,6 +18,9 @@ The prior's variance (angles in rad, :meth:`GyroCarry.prior`)::
                                                           σ_bias² = stderr² + (tempco · ΔT)²
                                                           (:data:`ZRO_TEMPCO_RAD_S_PER_C`, ΔT the
                                                           die's change since the bias was taken)
+             + (b · θ_net)²                               the accelerometer's zero-g offset b:
+                                                          it does not turn with the body, so a
+                                                          reading turned by θ is off by ~b·θ
              + Σ_gaps (|Δω| · dt / 2)²                    samples missed between reads
 
 Integration: the bias-corrected rate, trapezoidal between consecutive samples, each step a
@@ -48,6 +51,11 @@ SCALE_TOLERANCE = math.hypot(0.03, 0.02)
 #: Zero-rate output change with temperature, rad/s per °C: datasheet §6.1 "ZRO Variation Over
 #: Temperature" ±20 °/s over −40…+85 °C, taken as linear; a bound, used as 1σ.
 ZRO_TEMPCO_RAD_S_PER_C = math.radians(20.0 / 125.0)
+#: The accelerometer's zero-g offset as a tilt, rad, when nothing better is known: ±50 mg on X
+#: and Y (datasheet §6.2, "Initial Calibration Tolerance"), both at once. With a calibration
+#: the runner passes the size of its level reference instead (offsets and mounting together:
+#: a bound on the offsets' part).
+UNCALIBRATED_OFFSET_RAD = math.atan(math.hypot(0.05, 0.05))
 #: Two samples further apart than this many sample periods leave a gap whose turn is not seen.
 GAP_PERIODS = 1.5
 #: A prior and a new measurement further apart than this many combined standard errors do not
@@ -71,15 +79,20 @@ class GyroCarry:
     accel_from_gyro : array_like, shape (3, 3), optional
         The linear map from a raw accelerometer vector (the gyro's axes) to the corrected one
         the estimates are in (the calibration's correction); identity by default.
+    offset_rad : float, optional
+        How large the accelerometer's zero-g offset may be, as a tilt, rad (default
+        :data:`UNCALIBRATED_OFFSET_RAD`). Measured on the as-built twin: with a 3.3° level
+        reference a 7.6° turn carried the reading 0.5° wrong, twice the scale term alone.
     """
 
     def __init__(self, gyro_bias, bias_stderr, bias_temp_c: float, sample_period_s: float,
-                 accel_from_gyro=None):
+                 accel_from_gyro=None, offset_rad: float = UNCALIBRATED_OFFSET_RAD):
         self.gyro_bias = np.asarray(gyro_bias, float)
         self.bias_stderr = float(np.sqrt(np.mean(np.square(np.asarray(bias_stderr, float)))))
         self.bias_temp_c = float(bias_temp_c)
         self.period = float(sample_period_s)
         self.C = np.eye(3) if accel_from_gyro is None else np.asarray(accel_from_gyro, float)
+        self.offset = float(offset_rad)
         self._start = None
 
     def start(self, up_imu, stderr_rad: float, t_s: float) -> None:
@@ -127,7 +140,8 @@ class GyroCarry:
         net = float(np.linalg.norm(_rotation_vector(self._R)))
         elapsed = self._t - self._t0
         bias = math.hypot(self.bias_stderr, ZRO_TEMPCO_RAD_S_PER_C * (self._temp_c - self.bias_temp_c))
-        var = se0 ** 2 + (SCALE_TOLERANCE * net) ** 2 + 2 * (bias * elapsed) ** 2 + self._gap_var
+        var = (se0 ** 2 + (math.hypot(SCALE_TOLERANCE, self.offset) * net) ** 2
+               + 2 * (bias * elapsed) ** 2 + self._gap_var)
         return up, math.sqrt(var)
 
 
