@@ -50,11 +50,10 @@ def _explain(r, failed) -> str:
 
 
 #: As-built rows whose only failed check may be the true-tilt bound: a known shortfall, not a
-#: fault-handling one. The calibration's level reference on the as-built twin of build seed 0
-#: is 0.04 deg (roll) / 0.18 deg (pitch) from the truth (README, "Calibration"); the push
-#: disturbs the first measurement and the run ends levelled to the IMU with 0.49 deg of true
-#: tilt. Every other check of the row still holds (outcome, exit code, log, summary, nothing
-#: sent after a fault); every other as-built row must pass outright.
+#: fault-handling one. None left: `push` was one (0.49 deg of true tilt against the 0.45 deg
+#: bound with the calibration before the stand step, whose level reference was 0.18 deg off in
+#: pitch); with the stand step it ends at 0.09 deg. Kept as the one place to name such a row,
+#: with the measured tilt in the reason, should a change of the twin bring one back.
 AS_BUILT_TILT_SHORTFALL: set = set()
 
 
