@@ -64,6 +64,14 @@ def test_the_carried_up_is_the_turned_vector(rate, ids):
         assert tilt.angle_between(up, predict_up(UP0, rate(0), 1.0)) < D(1e-9)
 
 
+@pytest.mark.parametrize("v", [(0.02, -0.01, 0.005), (1.0, 2.0, -0.5), (0.0, 0.0, 0.0), (1e-9, 0.0, 0.0)],
+                         ids=["small", "large", "zero", "tiny"])
+def test_rotation_vector_of_inverts_from_rotation_vector(v):
+    """tilt.rotation_vector_of (the carry's net turn) against tilt.from_rotation_vector
+    (axis_angle's Rodrigues): the round trip gives the vector back."""
+    np.testing.assert_allclose(tilt.rotation_vector_of(tilt.from_rotation_vector(v)), v, atol=1e-12)
+
+
 def test_the_bias_is_removed():
     bias = D(np.array([1.5, -0.7, 0.3]))
     c = cy.GyroCarry(bias, np.zeros(3), 25.0, 0.01)

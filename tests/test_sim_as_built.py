@@ -236,10 +236,7 @@ def test_gyro_scale_and_cross_axis_alone_are_the_drawn_matrix(model):
         tw.start_ground_motion()
         samples = imu.read_samples(100)
         R1 = tw.body_rotation()
-    dR = R0.T @ R1  # the turn, in the body frame at the start
-    angle = math.acos(min(1.0, (np.trace(dR) - 1) / 2))
-    turn_body = np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]]) \
-        * angle / (2 * math.sin(angle))
+    turn_body = tilt.rotation_vector_of(R0.T @ R1)  # the turn, in the body frame at the start
     turn_imu = build.imu_rotation(model).T @ turn_body
     measured = np.sum([s.gyro for s in samples], axis=0) / imu.sample_rate_hz
     assert np.linalg.norm(turn_imu) == pytest.approx(2 * DEG, rel=0.1)

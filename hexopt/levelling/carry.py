@@ -137,21 +137,12 @@ class GyroCarry:
             return None
         up0, se0 = self._start
         up = tilt.unit(self.C @ (self._R.T @ np.linalg.solve(self.C, up0)))
-        net = float(np.linalg.norm(_rotation_vector(self._R)))
+        net = float(np.linalg.norm(tilt.rotation_vector_of(self._R)))
         elapsed = self._t - self._t0
         bias = math.hypot(self.bias_stderr, ZRO_TEMPCO_RAD_S_PER_C * (self._temp_c - self.bias_temp_c))
         var = (se0 ** 2 + (math.hypot(SCALE_TOLERANCE, self.offset) * net) ** 2
                + 2 * (bias * elapsed) ** 2 + self._gap_var)
         return up, math.sqrt(var)
-
-
-def _rotation_vector(R) -> np.ndarray:
-    """Axis × angle (rad) of a rotation matrix (angles below π)."""
-    angle = math.acos(max(-1.0, min(1.0, (float(np.trace(R)) - 1.0) / 2.0)))
-    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    if angle < 1e-12:
-        return v / 2.0
-    return v * (angle / (2.0 * math.sin(angle)))
 
 
 def fuse(prior_up, prior_stderr: float, up, stderr: float):

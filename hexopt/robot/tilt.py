@@ -60,6 +60,17 @@ def from_rotation_vector(v) -> np.ndarray:
     return np.eye(3) if angle == 0.0 else axis_angle(v, angle)
 
 
+def rotation_vector_of(R) -> np.ndarray:
+    """The rotation vector (3,), rad, of a rotation matrix (angles below π): the inverse of
+    :func:`from_rotation_vector`."""
+    R = np.asarray(R, float)
+    angle = math.acos(max(-1.0, min(1.0, (float(np.trace(R)) - 1.0) / 2.0)))
+    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if angle < 1e-12:
+        return v / 2.0
+    return v * (angle / (2.0 * math.sin(angle)))
+
+
 def fit_plane(points) -> tuple[np.ndarray, float]:
     """Least-squares plane through ``points`` (N, 3): unit normal (z ≥ 0) and offset d with
     n·p = d on the plane."""
