@@ -49,7 +49,7 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from hexopt.robot import tilt
-from hexopt.robot.kinematics import tip_height
+from hexopt.robot.kinematics import full_extension_knee
 from hexopt.robot.servo import QUARTERS_PER_US
 from hexopt.errors import HexoptError
 from hexopt.imu import GravityEstimator, StillnessDetector, calibrate_gyro_bias
@@ -602,7 +602,7 @@ class Runner:
         reuse = bool(window)
         # What the gyro carried across the move since the last measurement: a prior, taken as
         # the window starts (the body is still through the window: the estimator checks).
-        prior = None if self._carry is None else self._carry.prior()
+        prior = self._carry_prior()
         while True:
             if not reuse:
                 window += self._read(cfg.still_window)
@@ -611,7 +611,7 @@ class Runner:
                 est = estimator.estimate(window)
             except NotStillError as exc:
                 window = []
-                prior = None if self._carry is None else self._carry.prior()  # after the motion
+                prior = self._carry_prior()  # after the motion
                 if self.now() > deadline:
                     raise ImuError(f"the robot did not come to rest within {cfg.still_timeout:g} s "
                                    f"({exc})") from None
@@ -639,7 +639,7 @@ class Runner:
                     or len(window) >= cfg.max_window):
                 if self._resync("during the measurement"):
                     window, deadline = [], self.now() + cfg.still_timeout  # measure the new pose
-                    prior = None if self._carry is None else self._carry.prior()  # the gyro saw it
+                    prior = self._carry_prior()  # the gyro saw it
                     continue
                 self._event("measure", f"{len(window)} samples, up stderr "
                                        f"{math.degrees(est.stderr_rad):.4f} deg{carried}", *absolute)
@@ -650,6 +650,10 @@ class Runner:
                 # settle wait's zero after the next command (noise, ~0.003 deg/s, on still ground)
                 self._window_rate = np.mean([np.asarray(c.gyro, float) for c in window], axis=0) - self.gyro_bias
                 return est if self.target is None else self._target_estimate(est)
+
+    def _carry_prior(self):
+        """(up, stderr) the gyro carried since the last measurement (IMU axes; rad), or None."""
+        return None if self._carry is None else self._carry.prior()
 
     def _with_up(self, est, up_imu, stderr: float) -> "UpEstimate":
         """``est`` with another gravity-up (IMU axes) and standard error."""
@@ -947,8 +951,7 @@ class Runner:
         try:
             for i, name in enumerate(self.model.leg_names):
                 lo, hi = self.model.knee_limits(name)
-                down = -math.copysign(PROBE_RAD, float(tip_height(self.model, name, base[i] + 1e-4)
-                                                       - tip_height(self.model, name, base[i] - 1e-4)))
+                down = math.copysign(PROBE_RAD, full_extension_knee(self.model, name) - base[i])
                 tried = []
                 for step in (down, -down):  # toward extension first, then the other way
                     if not lo <= base[i] + step <= hi:
