@@ -128,22 +128,30 @@ def test_servo_status_over_the_pty(onboard, maestro_port):
     assert "moving   no" in r.stdout and "errors   0x0000 none" in r.stdout
 
 
-def test_level_on_a_missing_i2c_bus_is_one_line_with_a_record(onboard, maestro_port):
-    """The real robot's command: the compiled solver loads without CasADi (it is checked before
-    anything moves), then the missing I2C bus is a fault: one line naming it, exit 2, and still
-    a summary and a log."""
+@pytest.mark.parametrize("command,summary_key,log_column", [("level", "success", "event"),
+                                                            ("walk", "distance_m", "gait_phase")],
+                         ids=["level", "walk"])
+def test_a_missing_i2c_bus_is_one_line_with_a_record(onboard, maestro_port, command, summary_key,
+                                                     log_column):
+    """The robot's commands in the onboard install (``hexopt level``, ``hexopt walk``): the
+    default model from the working directory, the compiled solver and the walking modules
+    without CasADi, matplotlib or MuJoCo (checked before anything moves), then the missing I2C
+    bus is a fault: one line naming it, exit 2, and still a summary (with the command's own
+    keys) and a log (with its own columns)."""
     if Path("/dev/i2c-99").exists():
         pytest.skip("this machine has an I2C bus 99")
     venv, robot, env = onboard
-    r = hexopt(onboard, "level", "--port", maestro_port, "--i2c-bus", "99",
+    r = hexopt(onboard, command, "--port", maestro_port, "--i2c-bus", "99",
                "--summary", "run.json", "--log", "run.csv")
     one_error_line(r, "I2C bus 99", "/dev/i2c-99")
     doc = json.loads((robot / "run.json").read_text())
     assert doc["outcome"] == "fault" and "I2C bus 99" in doc["message"] and doc["success"] is False
+    assert summary_key in doc
     with open(robot / "run.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [row["event"] for row in rows] == ["start", "fault", "end"]
     assert "I2C bus 99" in rows[1]["detail"]
+    assert log_column in rows[0]
 
 
 def test_every_package_of_the_source_tree_is_installed(onboard):
@@ -158,24 +166,6 @@ def test_every_package_of_the_source_tree_is_installed(onboard):
     source = {p.name for p in (ROOT / "hexopt").iterdir() if (p / "__init__.py").is_file()}
     assert source and all((installed / name / "__init__.py").is_file() for name in source), \
         sorted(name for name in source if not (installed / name / "__init__.py").is_file())
-
-
-def test_walk_on_a_missing_i2c_bus_is_one_line_with_a_record(onboard, maestro_port):
-    """``hexopt walk`` on the robot, in the onboard install: its default model from the
-    working directory, the walking modules without CasADi, matplotlib or MuJoCo, then the
-    missing I2C bus: one line naming it, exit 2, a summary and a log."""
-    if Path("/dev/i2c-99").exists():
-        pytest.skip("this machine has an I2C bus 99")
-    venv, robot, env = onboard
-    r = hexopt(onboard, "walk", "--port", maestro_port, "--i2c-bus", "99",
-               "--summary", "walk.json", "--log", "walk.csv")
-    one_error_line(r, "I2C bus 99", "/dev/i2c-99")
-    doc = json.loads((robot / "walk.json").read_text())
-    assert doc["outcome"] == "fault" and "I2C bus 99" in doc["message"] and "distance_m" in doc
-    with open(robot / "walk.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
-    assert [row["event"] for row in rows] == ["start", "fault", "end"]
-    assert "gait_phase" in rows[0]
 
 
 def test_default_model_needs_the_models_directory(onboard, tmp_path):
