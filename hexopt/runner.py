@@ -1106,6 +1106,8 @@ class Runner:
         from it (the one-shot loop's moves shook its accelerometer correction off by up to
         0.4 deg on the twin; the still average is precise to its standard error)."""
         cfg, policy = self.config, self.config.hold_policy
+        if self._carry is not None:
+            self._carry.clear()  # the hold propagates its own attitude: nothing to carry on every sample
         self.filter.reset(self.model.imu_rotation.T @ self._body_frame(est.up_body))
         inner = policy.inner_fraction * cfg.tolerance
         hold_leveller = self._leveller(Band(inner, confidence=cfg.confidence, precision=cfg.precision), 1)
