@@ -86,7 +86,7 @@ def compile_target(build_dir: Path, target: tg.Target, precision: str,
     obj.mkdir(parents=True, exist_ok=True)
     cflags = list(target.cflags) + list(extra_cflags)
     gen_flags = list(tg.SINGLE_CFLAGS) if precision == "single" else []
-    inc = ["-I", str(build_dir), "-I", str(C_DIR)]
+    inc = ["-I", str(build_dir), "-I", str(C_DIR)] + [a for d in sources.include_dirs for a in ("-I", str(d))]
     cc = target.cc
     gen_o, wrap_o = obj / f"{sources.generated_basename}.o", obj / f"{sources.wrapper_c.stem}.o"
     lib, prog = out / sources.library_name, out / sources.program_name
@@ -94,10 +94,14 @@ def compile_target(build_dir: Path, target: tg.Target, precision: str,
     # The generated file is not ours to lint: its warnings are silenced (-w).
     _run([cc, *cflags, *gen_flags, "-w", *inc, "-c", str(gen_c), "-o", str(gen_o)], where)
     _run([cc, *cflags, *WARNINGS, "-Werror", *inc, "-c", str(sources.wrapper_c), "-o", str(wrap_o)], where)
-    _run([cc, *cflags, "-shared", "-o", str(lib), str(wrap_o), str(gen_o), "-lm"],
-         f"linking {lib.name} ({target.name})")
-    _run([cc, *cflags, *WARNINGS, "-Werror", *inc, "-o", str(prog), str(sources.program_c), str(wrap_o),
-          str(gen_o), *target.program_ldflags, "-lm"], f"linking {prog.name} ({target.name})")
+    third = []
+    for src in sources.library_c:  # vendored (third_party/): compiled as they are, not linted
+        third.append(obj / f"{src.stem}.o")
+        _run([cc, *cflags, "-w", *inc, "-c", str(src), "-o", str(third[-1])], where)
+    objects = [str(wrap_o), str(gen_o), *map(str, third)]
+    _run([cc, *cflags, "-shared", "-o", str(lib), *objects, "-lm"], f"linking {lib.name} ({target.name})")
+    _run([cc, *cflags, *WARNINGS, "-Werror", *inc, "-o", str(prog), str(sources.program_c), *objects,
+          *target.program_ldflags, "-lm"], f"linking {prog.name} ({target.name})")
     return {
         "library": str(lib.relative_to(build_dir)), "program": str(prog.relative_to(build_dir)),
         "machine": target.machine,

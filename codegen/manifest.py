@@ -68,7 +68,9 @@ def _sizes(functions: dict, problem: str | None) -> dict:
     """The manifest's ``sizes``: the solver's vector lengths and the entry points' arrays."""
     if problem == serial_abi.PROBLEM:
         size = {io["name"]: io["nnz"] for io in functions[serial_abi.SOLVER]["inputs"]}
-        return {"n_x": size["x0"], "n_p": size["p"], "n_g": size["lbg"], "n_info": serial_abi.N_INFO}
+        full = {io["name"]: io["nnz"] for io in functions[serial_abi.EXPAND]["outputs"]}
+        return {"n_x": full["x_full"], "n_xr": size["x0"], "n_p": size["p"], "n_g": size["lbg"],
+                "n_info": serial_abi.N_INFO}
     size = {io["name"]: io["nnz"] for io in functions[abi.SOLVER]["inputs"]}
     return {"n_x": size["x0"], "n_p": size["p"], "n_g": size["lbg"], "n_in": abi.N_IN,
             "n_result": abi.N_RESULT, "n_info": abi.N_INFO}

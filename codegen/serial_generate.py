@@ -1,19 +1,28 @@
 """Step 2-3 of codegen for a ``serial-3dof`` model: the level phase of the 3-DOF levelling
 NLP, and the six legs' closed-form IK, as C.
 
-Everything is built from :func:`hexopt.levelling.serial_nlp.serial_levelling_nlp`, its
-:data:`~hexopt.levelling.serial_nlp.SQP_OPTIONS` (the algorithm ``solve_serial(method="sqp")``
-runs) and :func:`hexopt.levelling.serial_closed_form.closed_form_expr` (no second copy of
-the formulation); the names are :mod:`hexopt.compiled.serial_abi`'s:
+Everything is built from :func:`hexopt.levelling.serial_nlp.reduced_level_nlp` (the level
+phase of :func:`~hexopt.levelling.serial_nlp.serial_levelling_nlp` with the joints
+eliminated), its :data:`~hexopt.levelling.serial_nlp.SQP_OPTIONS` and
+:func:`hexopt.levelling.serial_closed_form.closed_form_expr` (no second copy of the
+formulation); the names are :mod:`hexopt.compiled.serial_abi`'s:
 
 ======================  ==============================================================
-``serial_solver``       ``nlpsol`` sqpmethod + qrqp:
+``serial_solver``       ``nlpsol`` sqpmethod + qrqp over x_r = (t, s):
                         (x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0) -> (x, f, g, lam_x, lam_g, lam_p)
-``serial_closed_form``  p -> (x0, violation): the warm start and the closed-form reference
-``serial_bounds``       () -> (lbx, ubx, lbg, ubg): the level phase's (w fixed at 0)
-``serial_kkt``          (x, p, lam_x, lam_g) -> (pr_inf, du_inf, comp_inf)
+``serial_closed_form``  p -> (x0, violation): the warm start (full x) and the closed-form reference
+``serial_bounds``       () -> (lbx, ubx, lbg, ubg): the reduced level phase's
+``serial_kkt``          (x_r, p, lam_x, lam_g) -> (pr_inf, du_inf, comp_inf), the feet included
 ``serial_tolerances``   () -> (feasible_tol, acc_pr, acc_du, acc_comp)
+``serial_expand``       (x_r, p) -> x_full: the joints of the six legs' inverse at t
 ======================  ==============================================================
+
+Why the reduced form: with the attitude fixed at the target, the feet's 18 equality
+constraints pin the 18 joints to the body position (one knee branch per leg), so the level
+phase is an NLP in four unknowns. sqpmethod's QPs then have 4 variables instead of 24 and no
+equality rows, which is what takes the compiled call from milliseconds to tens of µs (the
+figures: docs/benchmarks.md); its solution is the full NLP's in the same branch, which the
+tests check against IPOPT on the full form.
 
 Only the level phase is generated: sqpmethod mostly stalls on the most-level phase (see
 ``SQP_OPTIONS``), so the C says "not levelled" where the closed form leaves the limits or the
@@ -34,7 +43,7 @@ from hexopt.codegen.generate import C_REAL, Generated
 from hexopt.compiled import serial_abi as abi
 from hexopt.levelling import serial_problem as sp
 from hexopt.levelling.serial_closed_form import FEASIBLE_TOL, closed_form_expr
-from hexopt.levelling.serial_nlp import ACCEPT_VIOLATION, SQP_OPTIONS, SerialNlp, serial_levelling_nlp
+from hexopt.levelling.serial_nlp import ACCEPT_VIOLATION, SQP_OPTIONS, ReducedLevelNlp, reduced_level_nlp
 
 if TYPE_CHECKING:
     from hexopt.robot.model import Model
@@ -43,33 +52,38 @@ if TYPE_CHECKING:
 #: accepts them (m, or normalised), the Lagrangian's gradient and the complementarity in the
 #: objective's units (the margin s, 0 … 0.5).
 TOLERANCES = {"feasible_tol": FEASIBLE_TOL, "acc_pr": ACCEPT_VIOLATION, "acc_du": 1e-6, "acc_comp": 1e-6}
-#: qrqp's iterations per QP (its default 1000): on some problems the first QP cycles, dropping
-#: and enforcing one bound, until the limit; measured on 100 problems within the envelope, 50
-#: leaves every answer as it was and cuts the p90 solve time from 22 ms to 8 ms.
-QP_MAX_ITER = 50
+#: The QP solver of the generated SQP: DAQP, a dense dual active-set method (vendored,
+#: codegen/c/third_party/daqp). The reduced level phase's QPs are dense (4 variables, every
+#: constraint touching the body position): a dense factorisation of a 4 × 4 Hessian suits
+#: them, where qrqp refactorises a sparse KKT matrix of every variable and row on each
+#: active-set change.
+QPSOL = "daqp"
 
 
 def solver_options(precision: str = "double") -> dict:
-    """sqpmethod options: :data:`hexopt.levelling.serial_nlp.SQP_OPTIONS` with qrqp's
-    iterations capped at :data:`QP_MAX_ITER` (double precision only)."""
+    """sqpmethod options: :data:`hexopt.levelling.serial_nlp.SQP_OPTIONS` with the QP solved
+    by :data:`QPSOL` (double precision only)."""
     if precision != "double":
         raise ValueError(f"precision: the 3-DOF solver is generated in double precision only, got {precision!r}")
     opts = copy.deepcopy(SQP_OPTIONS)
-    opts["qpsol_options"]["max_iter"] = QP_MAX_ITER
+    opts["qpsol"] = QPSOL
+    opts["qpsol_options"] = {"error_on_fail": False}
     return opts
 
 
-def kkt_function(nlp: SerialNlp) -> ca.Function:
-    """(x, p, lam_x, lam_g) -> max violation of the level phase's bounds and constraints, max
-    |∇ₓ Lagrangian|, max complementarity (lam times the distance to the bound it pushes
-    against, capped at 1; CasADi's signs: lam > 0 at an upper bound)."""
+def kkt_function(nlp: ReducedLevelNlp) -> ca.Function:
+    """(x, p, lam_x, lam_g) -> max violation of the reduced level phase's bounds and
+    constraints and of the feet's residuals (m: a foot beyond reach, where the law of cosines
+    was clamped), max |∇ₓ Lagrangian|, max complementarity (lam times the distance to the
+    bound it pushes against, capped at 1; CasADi's signs: lam > 0 at an upper bound)."""
     x, p = nlp.x, nlp.p
     lam_x = ca.SX.sym("lam_x", x.numel())
     lam_g = ca.SX.sym("lam_g", nlp.g.numel())
-    lbx, ubx, lbg, ubg = (ca.DM(v) for v in (nlp.lbx_level, nlp.ubx_level, nlp.lbg, nlp.ubg))
+    lbx, ubx, lbg, ubg = (ca.DM(v) for v in (nlp.lbx, nlp.ubx, nlp.lbg, nlp.ubg))
     g = nlp.g
     grad = ca.gradient(nlp.f + ca.dot(lam_g, g), x) + lam_x
-    viol = ca.vertcat(ca.fmax(lbx - x, 0), ca.fmax(x - ubx, 0), ca.fmax(lbg - g, 0), ca.fmax(g - ubg, 0))
+    viol = ca.vertcat(ca.fmax(lbx - x, 0), ca.fmax(x - ubx, 0), ca.fmax(lbg - g, 0), ca.fmax(g - ubg, 0),
+                      ca.fabs(nlp.feet))
 
     def comp(lam, v, lo, hi):
         return (ca.fmax(lam, 0) * ca.fmin(ca.fmax(hi - v, 0), 1)
@@ -88,19 +102,22 @@ def closed_form_function(model: "Model") -> ca.Function:
 
 
 def build_functions(model: "Model", precision: str = "double") -> Generated:
-    """The functions of ``model``'s 3-DOF solver (:data:`hexopt.compiled.serial_abi.FUNCTIONS`)."""
+    """The functions of ``model``'s 3-DOF solver (:data:`hexopt.compiled.serial_abi.FUNCTIONS`):
+    the level phase over x_r = (t, s) (:func:`hexopt.levelling.serial_nlp.reduced_level_nlp`)
+    and its expansion into the full decision vector."""
     opts = solver_options(precision)
-    nlp = serial_levelling_nlp(model)
+    nlp = reduced_level_nlp(model)
     solver = ca.nlpsol(abi.SOLVER, "sqpmethod", nlp.as_dict(), opts)
-    bounds = ca.Function(abi.BOUNDS, [], [ca.DM(v) for v in (nlp.lbx_level, nlp.ubx_level, nlp.lbg, nlp.ubg)],
+    bounds = ca.Function(abi.BOUNDS, [], [ca.DM(v) for v in (nlp.lbx, nlp.ubx, nlp.lbg, nlp.ubg)],
                          [], ["lbx", "ubx", "lbg", "ubg"])
     tolerances = ca.Function(abi.TOLERANCES, [], [ca.DM(TOLERANCES[n]) for n in abi.TOLERANCE_FIELDS], [],
                              list(abi.TOLERANCE_FIELDS))
-    funcs = (solver, closed_form_function(model), bounds, kkt_function(nlp), tolerances)
+    expand = ca.Function(abi.EXPAND, [nlp.x, nlp.p], [nlp.full], ["x", "p"], ["x_full"])
+    funcs = (solver, closed_form_function(model), bounds, kkt_function(nlp), tolerances, expand)
     got = tuple(f.name() for f in funcs)
     if got != abi.FUNCTIONS:  # the names the C wrapper and the runtime look up
         raise AssertionError(f"generated function names {got} differ from {abi.FUNCTIONS}")
-    if not np.all(np.isfinite(nlp.lbx_level)) or not np.all(np.isfinite(nlp.ubx_level)):
+    if not np.all(np.isfinite(nlp.lbx)) or not np.all(np.isfinite(nlp.ubx)):
         raise AssertionError("the level phase's bounds on x must be finite (the KKT check caps them)")
     return Generated(functions=funcs, solver_options=opts, tolerances=dict(TOLERANCES), precision=precision,
                      reachable_tol=sp.REACHABLE_TOL)

@@ -18,6 +18,10 @@ C_DIR = Path(__file__).resolve().parent / "c"
 WRAPPER_C = C_DIR / "hexopt_level.c"
 WRAPPER_H = C_DIR / "hexopt_level.h"
 PROGRAM_C = C_DIR / "levelling_cli.c"
+#: DAQP, the QP solver the 3-DOF build's generated SQP calls (third_party/daqp/README.md).
+DAQP_DIR = C_DIR / "third_party" / "daqp"
+DAQP_INCLUDE = (DAQP_DIR / "include", DAQP_DIR / "include" / "daqp")
+DAQP_C = tuple(sorted((DAQP_DIR / "src").glob("*.c")))
 
 
 @dataclass(frozen=True)
@@ -31,15 +35,19 @@ class CSources:
     program_c: Path
     library_name: str
     program_name: str
+    #: Third-party C compiled into the library and program (not linted: -w), and its headers.
+    library_c: tuple[Path, ...] = ()
+    include_dirs: tuple[Path, ...] = ()
 
     @property
     def files(self) -> tuple[Path, ...]:
-        return (self.wrapper_c, self.wrapper_h, self.program_c)
+        return (self.wrapper_c, self.wrapper_h, self.program_c, *self.library_c)
 
 
 LEVELLING = CSources(abi.GENERATED_BASENAME, WRAPPER_C, WRAPPER_H, PROGRAM_C, abi.LIBRARY_NAME, abi.PROGRAM_NAME)
 SERIAL = CSources(serial_abi.GENERATED_BASENAME, C_DIR / "hexopt_serial.c", C_DIR / "hexopt_serial.h",
-                  C_DIR / "serial_cli.c", serial_abi.LIBRARY_NAME, serial_abi.PROGRAM_NAME)
+                  C_DIR / "serial_cli.c", serial_abi.LIBRARY_NAME, serial_abi.PROGRAM_NAME,
+                  library_c=DAQP_C, include_dirs=DAQP_INCLUDE)
 
 
 def for_manifest(manifest: dict) -> CSources:

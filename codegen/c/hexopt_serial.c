@@ -1,11 +1,13 @@
 /* hexopt_serial.c - the 3-DOF level phase around the CasADi-generated functions.
  *
  * Hand-written (never generated); see hexopt_serial.h for the interface. The generated file
- * serial_gen.c provides five functions (names in hexopt/compiled/serial_abi.py):
- *   serial_solver       sqpmethod + qrqp: (x0, p, lbx, ubx, lbg, ubg, ...) -> (x, f, g, lam_x, lam_g, ...)
- *   serial_closed_form  p -> (x0, violation)
+ * serial_gen.c provides six functions (names in hexopt/compiled/serial_abi.py):
+ *   serial_solver       sqpmethod + qrqp over x_r = (t, s), the level phase with the joints
+ *                       eliminated: (x0, p, lbx, ubx, lbg, ubg, ...) -> (x, f, g, lam_x, lam_g, ...)
+ *   serial_closed_form  p -> (x0, violation), x0 the full decision vector
  *   serial_bounds       -> (lbx, ubx, lbg, ubg)        serial_tolerances -> (feasible_tol, acc_*)
- *   serial_kkt          (x, p, lam_x, lam_g) -> (pr_inf, du_inf, comp_inf)
+ *   serial_kkt          (x_r, p, lam_x, lam_g) -> (pr_inf, du_inf, comp_inf), the feet included
+ *   serial_expand       (x_r, p) -> x_full: the joints of the six legs' inverse at t
  * Inputs and outputs are looked up by name and every vector is sized from the function's own
  * sparsity pattern, so a change of the formulation cannot make this file read past an array.
  *
@@ -40,10 +42,10 @@ struct gen {
 
 #define GEN(f) { f, f##_work, f##_n_in, f##_n_out, f##_name_in, f##_name_out, \
                  f##_sparsity_in, f##_sparsity_out, f##_checkout, f##_release }
-enum { G_SOLVER, G_CF, G_BOUNDS, G_KKT, G_TOL, N_GEN };
+enum { G_SOLVER, G_CF, G_BOUNDS, G_KKT, G_TOL, G_EXPAND, N_GEN };
 static const struct gen GENS[N_GEN] = {
   GEN(serial_solver), GEN(serial_closed_form), GEN(serial_bounds), GEN(serial_kkt),
-  GEN(serial_tolerances),
+  GEN(serial_tolerances), GEN(serial_expand),
 };
 
 #define MAX_IO 16
@@ -56,25 +58,27 @@ struct binding {
   int g, n_in, n_out;
   const char *in[MAX_IO], *out[MAX_IO];
 };
-enum { B_BOUNDS, B_TOL, B_CF, B_SOLVER, B_KKT, N_BIND };
+enum { B_BOUNDS, B_TOL, B_CF, B_SOLVER, B_KKT, B_EXPAND, N_BIND };
 static const struct binding BINDINGS[N_BIND] = {
   {G_BOUNDS, 0, 4, {0}, {"lbx", "ubx", "lbg", "ubg"}},
   {G_TOL, 0, N_TOL, {0}, {"feasible_tol", "acc_pr", "acc_du", "acc_comp"}},
   {G_CF, 1, 2, {"p"}, {"x0", "violation"}},
   {G_SOLVER, 6, 4, {"x0", "p", "lbx", "ubx", "lbg", "ubg"}, {"x", "g", "lam_x", "lam_g"}},
   {G_KKT, 4, 3, {"x", "p", "lam_x", "lam_g"}, {"pr_inf", "du_inf", "comp_inf"}},
+  {G_EXPAND, 2, 1, {"x", "p"}, {"x_full"}},
 };
 
-/* The vectors kept in the workspace. */
-enum { V_P, V_X0, V_X, V_G, V_LAMX, V_LAMG, V_SCALAR, N_VEC };
+/* The vectors kept in the workspace: full decision vectors (X0: the closed form, X: the
+ * answer) and the SQP's reduced ones (XR0, XR, LAMX). */
+enum { V_P, V_X0, V_X, V_XR0, V_XR, V_G, V_LAMX, V_LAMG, V_SCALAR, N_VEC };
 #define N_SCALAR 4 /* violation, pr_inf, du_inf, comp_inf */
 
 struct layout {
   int ok;
   casadi_int in_idx[N_BIND][MAX_IO], out_idx[N_BIND][MAX_IO];
-  casadi_int sz_arg, sz_res, sz_iw, sz_w, n_p, n_x, n_g;
+  casadi_int sz_arg, sz_res, sz_iw, sz_w, n_p, n_x, n_r, n_g;
   size_t off_arg, off_res, off_iw, off_w, off_vec[N_VEC], total;
-  casadi_real lbx[HEXOPT_SERIAL_N_X], ubx[HEXOPT_SERIAL_N_X], lbg[MAX_NG], ubg[MAX_NG], tol[N_TOL];
+  casadi_real lbx[HEXOPT_SERIAL_N_XR], ubx[HEXOPT_SERIAL_N_XR], lbg[MAX_NG], ubg[MAX_NG], tol[N_TOL];
 };
 
 struct ws {
@@ -112,22 +116,25 @@ static casadi_int nnz_out(int g, const char *what) {
 static size_t align_up(size_t n) { return (n + ALIGN - 1) / ALIGN * ALIGN; }
 
 static int sizes_agree(const struct layout *L) {
-  casadi_int nx = L->n_x, np = L->n_p, ng = L->n_g;
+  casadi_int nx = L->n_x, nr = L->n_r, np = L->n_p, ng = L->n_g;
   int k;
   for (k = 0; k < N_TOL; ++k)
     if (nnz_out(G_TOL, BINDINGS[B_TOL].out[k]) != 1) return 0;
-  return np == HEXOPT_SERIAL_N_P && nx == HEXOPT_SERIAL_N_X && ng > 0 && ng <= MAX_NG
-    && nnz_in(G_SOLVER, "lbx") == nx && nnz_in(G_SOLVER, "ubx") == nx
-    && nnz_in(G_SOLVER, "ubg") == ng
-    && nnz_out(G_SOLVER, "x") == nx && nnz_out(G_SOLVER, "g") == ng
-    && nnz_out(G_SOLVER, "lam_x") == nx && nnz_out(G_SOLVER, "lam_g") == ng
-    && nnz_in(G_CF, "p") == np && nnz_out(G_CF, "x0") == nx && nnz_out(G_CF, "violation") == 1
-    && nnz_out(G_BOUNDS, "lbx") == nx && nnz_out(G_BOUNDS, "ubx") == nx
+  return np == HEXOPT_SERIAL_N_P && nx == HEXOPT_SERIAL_N_X && nr == HEXOPT_SERIAL_N_XR
+    && ng > 0 && ng <= MAX_NG
+    && nnz_in(G_SOLVER, "lbx") == nr && nnz_in(G_SOLVER, "ubx") == nr
+    && nnz_in(G_SOLVER, "ubg") == ng && nnz_in(G_SOLVER, "p") == np
+    && nnz_out(G_SOLVER, "x") == nr && nnz_out(G_SOLVER, "g") == ng
+    && nnz_out(G_SOLVER, "lam_x") == nr && nnz_out(G_SOLVER, "lam_g") == ng
+    && nnz_in(G_CF, "p") == np && nnz_out(G_CF, "violation") == 1
+    && nnz_out(G_BOUNDS, "lbx") == nr && nnz_out(G_BOUNDS, "ubx") == nr
     && nnz_out(G_BOUNDS, "lbg") == ng && nnz_out(G_BOUNDS, "ubg") == ng
-    && nnz_in(G_KKT, "x") == nx && nnz_in(G_KKT, "p") == np
-    && nnz_in(G_KKT, "lam_x") == nx && nnz_in(G_KKT, "lam_g") == ng
+    && nnz_in(G_KKT, "x") == nr && nnz_in(G_KKT, "p") == np
+    && nnz_in(G_KKT, "lam_x") == nr && nnz_in(G_KKT, "lam_g") == ng
     && nnz_out(G_KKT, "pr_inf") == 1 && nnz_out(G_KKT, "du_inf") == 1
-    && nnz_out(G_KKT, "comp_inf") == 1;
+    && nnz_out(G_KKT, "comp_inf") == 1
+    && nnz_in(G_EXPAND, "x") == nr && nnz_in(G_EXPAND, "p") == np
+    && nnz_out(G_EXPAND, "x_full") == nx;
 }
 
 static void carve(const struct layout *L, void *work, struct ws *W) {
@@ -177,7 +184,8 @@ static void place(struct layout *L) {
   size_t off = 0;
   int k;
   len[V_P] = L->n_p;
-  len[V_X0] = len[V_X] = len[V_LAMX] = L->n_x;
+  len[V_X0] = len[V_X] = L->n_x;
+  len[V_XR0] = len[V_XR] = len[V_LAMX] = L->n_r;
   len[V_G] = len[V_LAMG] = L->n_g;
   len[V_SCALAR] = N_SCALAR;
   L->off_arg = off; off = align_up(off + (size_t)L->sz_arg * sizeof(const casadi_real *));
@@ -224,7 +232,8 @@ static const struct layout *get_layout(void) {
     if (w > L.sz_w) L.sz_w = w;
   }
   L.n_p = nnz_in(G_SOLVER, "p");
-  L.n_x = nnz_in(G_SOLVER, "x0");
+  L.n_x = nnz_out(G_CF, "x0");
+  L.n_r = nnz_in(G_SOLVER, "x0");
   L.n_g = nnz_in(G_SOLVER, "lbg");
   if (!sizes_agree(&L) || !resolve(&L) || !load_constants(&L)) return 0;
   place(&L);
@@ -278,21 +287,36 @@ static int closed_form(const struct layout *L, struct ws *W) {
   return HEXOPT_SERIAL_OK;
 }
 
-/* The SQP from the clipped closed form, and the KKT check of its answer. */
-static int level(const struct layout *L, struct ws *W) {
-  casadi_real *x0 = W->v[V_X0], *x = W->v[V_X], *kkt = W->v[V_SCALAR] + 1;
+/* The reduced warm start (the closed form's t and s, clipped into the bounds). */
+static void reduce_start(const struct layout *L, struct ws *W) {
+  const casadi_real *x0 = W->v[V_X0];
+  casadi_real *xr0 = W->v[V_XR0];
   casadi_int i;
+  for (i = 0; i < 3; ++i) xr0[HEXOPT_SERIAL_XR_T + i] = x0[HEXOPT_SERIAL_X_T + i];
+  xr0[HEXOPT_SERIAL_XR_S] = x0[HEXOPT_SERIAL_X_S];
+  for (i = 0; i < L->n_r; ++i) xr0[i] = fmin(fmax(xr0[i], L->lbx[i]), L->ubx[i]);
+}
+
+/* The SQP from the closed form, the KKT check of its answer, its full decision vector. */
+static int level(const struct layout *L, struct ws *W) {
+  casadi_real *xr = W->v[V_XR], *kkt = W->v[V_SCALAR] + 1;
   int ret;
-  for (i = 0; i < L->n_x; ++i) x0[i] = fmin(fmax(x0[i], L->lbx[i]), L->ubx[i]);
+  reduce_start(L, W);
   {
-    const casadi_real *in[] = {x0, W->v[V_P], L->lbx, L->ubx, L->lbg, L->ubg};
-    casadi_real *out[] = {x, W->v[V_G], W->v[V_LAMX], W->v[V_LAMG]};
+    const casadi_real *in[] = {W->v[V_XR0], W->v[V_P], L->lbx, L->ubx, L->lbg, L->ubg};
+    casadi_real *out[] = {xr, W->v[V_G], W->v[V_LAMX], W->v[V_LAMG]};
     if ((ret = call(L, B_SOLVER, W, in, out))) return ret;
   }
-  if (!all_finite(x, L->n_x) || !all_finite(W->v[V_LAMX], L->n_x) || !all_finite(W->v[V_LAMG], L->n_g))
+  if (!all_finite(xr, L->n_r) || !all_finite(W->v[V_LAMX], L->n_r) || !all_finite(W->v[V_LAMG], L->n_g))
     return HEXOPT_SERIAL_ERR_NONFINITE;
   {
-    const casadi_real *in[] = {x, W->v[V_P], W->v[V_LAMX], W->v[V_LAMG]};
+    const casadi_real *in[] = {xr, W->v[V_P]};
+    casadi_real *out[] = {W->v[V_X]};
+    if ((ret = call(L, B_EXPAND, W, in, out))) return ret;
+  }
+  if (!all_finite(W->v[V_X], L->n_x)) return HEXOPT_SERIAL_ERR_NONFINITE;
+  {
+    const casadi_real *in[] = {xr, W->v[V_P], W->v[V_LAMX], W->v[V_LAMG]};
     casadi_real *out[] = {kkt, kkt + 1, kkt + 2};
     if ((ret = call(L, B_KKT, W, in, out))) return ret;
   }
@@ -322,6 +346,7 @@ int hexopt_serial_level(const double *p, double *x_out, double *info, void *work
   ret = closed_form(L, &W);
   x = W.v[V_X0];
   if (ret == HEXOPT_SERIAL_OK) {
+    memcpy(W.v[V_X], W.v[V_X0], (size_t)L->n_x * sizeof(casadi_real)); /* the answer until expanded */
     ret = level(L, &W);
     x = W.v[V_X];
   }

@@ -7,7 +7,8 @@
  *
  * Two entry points:
  *   hexopt_serial_level        the level phase from the NLP's parameter vector p: the six
- *                              legs' closed form (the warm start), the SQP, the KKT check.
+ *                              legs' closed form (the warm start), the SQP over the body
+ *                              position and the margin, the KKT check, the full answer.
  *   hexopt_serial_closed_form  the six legs' closed-form IK alone, p -> x.
  * Anything but HEXOPT_SERIAL_OK means "not levelled here": the caller runs the most-level
  * phase (hexopt.levelling.serial_nlp, IPOPT) or reports the failure.
@@ -48,6 +49,13 @@ extern "C" {
 #define HEXOPT_SERIAL_X_W 21            /* [2] attitude, gnomonic (0: the target) */
 #define HEXOPT_SERIAL_X_S 23            /* [1] smallest normalised joint-limit margin */
 #define HEXOPT_SERIAL_N_X 24
+
+/* The generated SQP's decision vector x_r [HEXOPT_SERIAL_N_XR]: the level phase with the
+ * joints eliminated (each leg's closed-form inverse at the body position t), internal to
+ * hexopt_serial_level, which takes and gives the full x above. */
+#define HEXOPT_SERIAL_XR_T 0            /* [3] body origin in W, m */
+#define HEXOPT_SERIAL_XR_S 3            /* [1] smallest normalised joint-limit margin */
+#define HEXOPT_SERIAL_N_XR 4
 
 /* info [HEXOPT_SERIAL_N_INFO]: the answer's max violation, max |gradient of the Lagrangian|,
  * max complementarity (NaN when the SQP did not run), and the closed form's violation (m or

@@ -13,6 +13,10 @@ from __future__ import annotations
 #: The manifest's ``problem`` key of a 3-DOF build (a 2-DOF build has none).
 PROBLEM = "serial-3dof"
 N_P, N_X = 31, 24
+#: The generated SQP's decision vector x_r = (t (3), s): the level phase with the joints
+#: eliminated (hexopt.levelling.serial_nlp.reduced_level_nlp); the entry points take and give
+#: the full N_X.
+N_XR = 4
 
 #: Base name of the generated C file and header (``serial_gen.c``, ``serial_gen.h``).
 GENERATED_BASENAME = "serial_gen"
@@ -22,7 +26,8 @@ CLOSED_FORM = "serial_closed_form"  # p -> (x0, violation): the six legs' closed
 BOUNDS = "serial_bounds"            # () -> (lbx, ubx, lbg, ubg) of the level phase
 KKT = "serial_kkt"                  # (x, p, lam_x, lam_g) -> (pr_inf, du_inf, comp_inf)
 TOLERANCES = "serial_tolerances"    # () -> TOLERANCE_FIELDS
-FUNCTIONS = (SOLVER, CLOSED_FORM, BOUNDS, KKT, TOLERANCES)
+EXPAND = "serial_expand"            # (x_r, p) -> x: the full decision vector of a reduced one
+FUNCTIONS = (SOLVER, CLOSED_FORM, BOUNDS, KKT, TOLERANCES, EXPAND)
 #: Outputs of ``serial_tolerances``: the closed form's feasibility slack (m or rad) and the
 #: C wrapper's acceptance tolerances of the SQP's answer.
 TOLERANCE_FIELDS = ("feasible_tol", "acc_pr", "acc_du", "acc_comp")

@@ -17,6 +17,7 @@ closed-form reference (:mod:`hexopt.codegen.serial_generate`).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -118,15 +119,47 @@ def closed_form_expr(model: "Model", p) -> tuple[list, object]:
         angles) or excess of an angle over its limits (rad): the pose is feasible when it is at
         most :data:`FEASIBLE_TOL`, as :attr:`ClosedFormPose.feasible`.
     """
-    up, target = [p[sp.P_UP.start + k] for k in range(3)], [p[sp.P_TARGET.start + k] for k in range(3)]
     feet = [[p[3 * i + k] for k in range(3)] for i in range(sp.N_LEGS)]
     centroid = [sum(f[k] for f in feet) / sp.N_LEGS for k in range(3)]
-    turned = sp.rotate_minimal(target, up, centroid)
+    turned = sp.rotate_minimal([p[sp.P_TARGET.start + k] for k in range(3)],
+                               [p[sp.P_UP.start + k] for k in range(3)], centroid)
     position = [centroid[k] - turned[k] for k in range(3)]
+    q, violation = legs_inverse_expr(model, p, position)
+    x = [*q, *position, 0.0, 0.0, 0.0]
+    pose = sp.pose_expr(model, x, p)
+    margin = 0.5
+    for m in sp.margins_expr(model, pose):
+        margin = ca.fmin(margin, m)
+    x[sp.X_S] = ca.fmax(margin, 0.0)
+    return x, violation
+
+
+def legs_inverse_expr(model: "Model", p, position) -> tuple[list, object]:
+    """Every leg's closed-form inverse with the body at the target attitude and its origin at
+    ``position`` (floats or symbols).
+
+    Parameters
+    ----------
+    model : Model
+        A ``serial-3dof`` model.
+    p : sequence, (N_P,)
+        The NLP's parameter vector (the feet in W, m; up and target up).
+    position : sequence of 3
+        The new body origin in W, m.
+
+    Returns
+    -------
+    q : list, (18,)
+        rad, leg by leg in (coxa, femur, tibia) order, each leg in its own knee branch.
+    violation : float or symbol
+        As :func:`closed_form_expr`'s: the largest miss of a foot (m) or excess over a limit
+        (rad).
+    """
+    up, target = [p[sp.P_UP.start + k] for k in range(3)], [p[sp.P_TARGET.start + k] for k in range(3)]
     q, violation = [], 0.0
     for i, name in enumerate(model.leg_names):
         leg = model.leg(name)
-        foot = sp.rotate_minimal(up, target, [feet[i][k] - position[k] for k in range(3)])  # Rᵀ (p − t)
+        foot = sp.rotate_minimal(up, target, [p[3 * i + k] - position[k] for k in range(3)])  # Rᵀ (p − t)
         angles = sl.leg_angles_expr(leg.links, leg.mount_position, leg.mount_yaw, foot, leg.knee_branch)
         back = sl.foot_position(leg, angles)
         for k in range(3):
@@ -135,10 +168,58 @@ def closed_form_expr(model: "Model", p) -> tuple[list, object]:
             lo, hi = leg.limits(joint)
             violation = ca.fmax(violation, ca.fmax(lo - a, a - hi))
         q.extend(angles)
-    x = [*q, *position, 0.0, 0.0, 0.0]
-    pose = sp.pose_expr(model, x, p)
-    margin = 0.5
-    for m in sp.margins_expr(model, pose):
-        margin = ca.fmin(margin, m)
-    x[sp.X_S] = ca.fmax(margin, 0.0)
-    return x, violation
+    return q, violation
+
+
+#: Bisection steps of :func:`most_level_closed_form` on the fraction of the turn (2⁻⁴⁰ of it).
+GEODESIC_STEPS = 40
+
+
+def solve_serial_closed_form(model: "Model", joints, up, target_up=None, *,
+                             min_clearance: float = sp.DEFAULT_MIN_CLEARANCE_M) -> "sp.SerialLevellingResult":
+    """The closed form as a solver, NumPy only: :func:`closed_form_pose` at the target where it
+    lies inside the limits, else :func:`most_level_closed_form`. The same arguments, result and
+    input errors as :func:`hexopt.levelling.serial_nlp.solve_serial`; ``method="closed_form"``.
+    Neither checks the NLP's torque, stability or clearance constraints: the result reports
+    them (``stability_margin``, ``torques``, ``clearance``) for the caller to check."""
+    problem = sp.make_problem(model, joints, up, target_up, min_clearance=min_clearance)
+    cf = closed_form_pose(model, problem)
+    if cf.feasible:
+        return sp.finish(model, problem, cf.decision(), solver_status="closed form", method="closed_form")
+    return most_level_closed_form(model, problem)
+
+
+def most_level_closed_form(model: "Model", problem: "sp.SerialProblem") -> "sp.SerialLevellingResult":
+    """The most level closed-form pose along the geodesic from the attitude now to the target:
+    bisection (:data:`GEODESIC_STEPS`) on the fraction s of the turn for which
+    :func:`closed_form_pose` at v(s) = the measured up turned s of the way onto the target
+    stays inside the limits (s = 0 is the pose held now). The NLP searches every attitude and
+    body position, so its residual is at most this one's: the fallback where a solver fails
+    beyond reach, as :func:`hexopt.levelling.closed_form.solve_levelling_closed_form` is for
+    2-DOF legs."""
+    turn = tilt.rotation_vector(problem.up, problem.target_up)
+
+    def at(s: float) -> tuple[ClosedFormPose, np.ndarray]:
+        v = tilt.from_rotation_vector(s * turn) @ problem.up
+        return closed_form_pose(model, dataclasses.replace(problem, target_up=v)), v
+
+    lo, hi = 0.0, 1.0
+    best, v_best = at(0.0)
+    for _ in range(GEODESIC_STEPS):
+        mid = 0.5 * (lo + hi)
+        cf, v = at(mid)
+        if cf.feasible:
+            lo, best, v_best = mid, cf, v
+        else:
+            hi = mid
+    x = best.decision() if best.feasible else _held(problem)
+    x[sp.X_W] = sp.gnomonic(problem.target_up, v_best)
+    return sp.finish(model, problem, x, solver_status=f"closed form along the geodesic ({lo:.4f} of the turn)",
+                     method="closed_form")
+
+
+def _held(problem: "sp.SerialProblem") -> np.ndarray:
+    """The pose held now as a decision vector (t = 0); its attitude is set by the caller."""
+    x = np.zeros(sp.N_X)
+    x[sp.X_Q] = problem.joints_now.ravel()
+    return x

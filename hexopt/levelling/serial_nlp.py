@@ -140,6 +140,57 @@ def serial_levelling_nlp(model: "Model") -> SerialNlp:
     return SerialNlp(ca.SX(x), p, f, ca.vertcat(*g), np.array(lbg), np.array(ubg), *bounds)
 
 
+#: The reduced level phase's decision x_r = (t (3), s): with w = 0 the joints are a function of
+#: the body position (every leg's closed-form inverse of its foot seen from the body at t).
+XR_T, XR_S, N_XR = slice(0, 3), 3, 4
+
+
+@dataclass(frozen=True)
+class ReducedLevelNlp:
+    """The level phase with the joints eliminated (design §5.1, "the compiled level phase"):
+    ``x`` (4: t, s), ``p`` (31) as :class:`SerialNlp`'s; ``g`` every constraint but the feet's
+    (which the inverse meets by construction wherever a foot is within reach), ``full`` the
+    24-entry decision vector of x and ``feet`` its 18 feet residuals (m; zero but where the
+    law of cosines was clamped: a foot beyond reach)."""
+
+    x: "ca.SX"
+    p: "ca.SX"
+    f: "ca.SX"
+    g: "ca.SX"
+    lbg: np.ndarray
+    ubg: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    full: "ca.SX"
+    feet: "ca.SX"
+
+    def as_dict(self) -> dict:
+        return {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
+
+
+def reduced_level_nlp(model: "Model") -> ReducedLevelNlp:
+    """The level phase of :func:`serial_levelling_nlp` over x_r = (t, s) alone: the same
+    objective (its weights from p) and constraints, q = the closed-form inverse at t in each
+    leg's knee branch (:func:`hexopt.levelling.serial_closed_form.legs_inverse_expr`). Its
+    solution is the full NLP's level-phase solution in that branch; the joint limits are held
+    by the margins (≥ s ≥ 0)."""
+    from hexopt.levelling.serial_closed_form import legs_inverse_expr  # noqa: PLC0415
+
+    xr = ca.SX.sym("x", N_XR)
+    p = ca.SX.sym("p", sp.N_P)
+    t = [xr[XR_T.start + k] for k in range(3)]
+    q, _violation = legs_inverse_expr(model, [p[i] for i in range(sp.N_P)], t)
+    full = ca.vertcat(*q, *t, 0.0, 0.0, xr[XR_S])
+    pose = sp.pose_expr(model, full, p)
+    f = -p[sp.P_MARGIN_WEIGHT] * xr[XR_S] + sp.REGULARISER * sp.regulariser_expr(model, pose)
+    g, lbg, ubg = _constraints(model, full, p)
+    lbx, ubx, _, _ = _bounds(model)
+    keep = np.r_[np.arange(sp.X_T.start, sp.X_T.stop), sp.X_S]
+    return ReducedLevelNlp(x=xr, p=p, f=f, g=ca.vertcat(*g[sp.N_Q:]), lbg=np.array(lbg[sp.N_Q:]),
+                           ubg=np.array(ubg[sp.N_Q:]), lbx=lbx[keep], ubx=ubx[keep], full=full,
+                           feet=ca.vertcat(*g[:sp.N_Q]))
+
+
 # IPOPT: tight tolerances so the feet stay put to 1e-10 m; mu_strategy adaptive converges
 # in fewer iterations on the max-min's many inequalities.
 IPOPT_OPTIONS = {

@@ -130,3 +130,51 @@ def test_single_precision_is_refused_with_one_line(tmp_path):
                        cwd=ROOT, timeout=120)
     one_error_line(r, "double precision only")
     assert not (tmp_path / "b").exists()
+
+
+def test_the_reduced_level_phase_is_the_full_one_with_the_joints_eliminated(freenove_build):
+    """At body positions around the closed form, the reduced NLP's constraints and objective
+    are the full NLP's at the expanded decision vector, whose feet stay where they stood."""
+    import casadi as ca
+
+    from hexopt.levelling.serial_nlp import reduced_level_nlp, serial_levelling_nlp
+
+    model = freenove_build[0]
+    reduced, full = reduced_level_nlp(model), serial_levelling_nlp(model)
+    f_red = ca.Function("r", [reduced.x, reduced.p], [reduced.f, reduced.g, reduced.full, reduced.feet])
+    f_full = ca.Function("f", [full.x, full.p], [full.f, full.g])
+    rng = np.random.default_rng(7304)
+    for joints, up in slope_cases(model, 5, seed=7305):
+        problem = sp.make_problem(model, joints, up)
+        p = problem.parameters(0.0, 1.0)
+        start = closed_form_pose(model, problem)
+        xr = np.r_[start.position + rng.uniform(-0.005, 0.005, 3), rng.uniform(0.0, 0.3)]
+        f, g, x, feet = (np.array(v).ravel() for v in f_red(xr, p))
+        f_ref, g_ref = (np.array(v).ravel() for v in f_full(x, p))
+        assert np.abs(feet).max() < 1e-12 and np.abs(g_ref[:sp.N_Q]).max() < 1e-12
+        np.testing.assert_allclose(g, g_ref[sp.N_Q:], rtol=0, atol=1e-12)
+        assert f == pytest.approx(f_ref[0], abs=1e-14)
+        np.testing.assert_allclose(x[sp.X_T], xr[:3], rtol=0, atol=0)
+        assert x[sp.X_S] == xr[3] and np.all(x[sp.X_W] == 0)
+
+
+def test_the_vendored_daqp_is_the_one_casadi_was_built_against():
+    """The generated SQP calls DAQP through CasADi's interface: the vendored headers must be
+    the CasADi wheel's own, byte for byte, and every vendored file installs as package data."""
+    import fnmatch
+    import tomllib
+    from pathlib import Path
+
+    import casadi
+
+    from hexopt.codegen.sources import DAQP_C, DAQP_DIR
+
+    wheel = Path(casadi.__file__).parent / "include" / "daqp"
+    ours = sorted((DAQP_DIR / "include" / "daqp").glob("*.h"))
+    assert ours and all((wheel / h.name).read_bytes() == h.read_bytes() for h in ours)
+    assert {c.stem for c in DAQP_C} >= {"api", "daqp", "factorization"}
+    patterns = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["hexopt.codegen"]
+    for f in DAQP_DIR.rglob("*"):
+        if f.is_file():
+            rel = str(f.relative_to(ROOT / "codegen"))
+            assert any(fnmatch.fnmatch(rel, pat) for pat in patterns), rel
