@@ -127,3 +127,49 @@ def solver_for(model: "Model", method: str, *, build_dir: str | Path | None = No
     from hexopt.levelling.nlp import solve_nlp
 
     return partial(solve_nlp, method=method)
+
+
+def serial_solver_for(model: "Model", method: str, *, build_dir: str | Path | None = None):
+    """``solve(model, joints, up, target_up) -> SerialLevellingResult`` of a ``serial-3dof``
+    model for ``method``, ready to call (:class:`hexopt.levelling.serial_leveller.SerialLeveller`'s
+    solve):
+
+    - ``compiled``: the generated level phase, one C call (loaded and checked now, once:
+      :func:`hexopt.compiled.serial_runtime.load`; a missing or stale build is a
+      RuntimeLibraryError before anything moves, as the 2-DOF path's). Where the C does not
+      level it raises SolverError (no CasADi on the robot): the leveller then falls back on
+      the closed form's most level pose;
+    - ``ipopt``, ``sqp``: :func:`hexopt.levelling.serial_nlp.solve_serial` (CasADi);
+    - ``closed_form``: :func:`hexopt.levelling.serial_closed_form.solve_serial_closed_form`
+      (NumPy).
+
+    Raises
+    ------
+    ValueError
+        Unknown ``method``.
+    hexopt.RuntimeLibraryError
+        ``compiled``: see :func:`hexopt.compiled.serial_runtime.load`.
+    """
+    _check_method(method)
+    if method == "compiled":
+        from hexopt.compiled.serial_runtime import load, solve_serial_compiled
+
+        library = load(model, build_dir)
+
+        def solve(model_: "Model", joints, up, target_up=None):
+            if model_ is not model and model_.sha256 != model.sha256:
+                raise ValueError(f"this compiled solver levels model {model.name!r} ({model.path}), "
+                                 f"not {model_.name!r} ({model_.path})")
+            return solve_serial_compiled(model_, joints, up, target_up, fallback=None,
+                                         build_dir=library.build_dir)
+
+        return solve
+    if method == "closed_form":
+        from hexopt.levelling.serial_closed_form import solve_serial_closed_form
+
+        return solve_serial_closed_form
+    from functools import partial
+
+    from hexopt.levelling.serial_nlp import solve_serial
+
+    return partial(solve_serial, method=method)

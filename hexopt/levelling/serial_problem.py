@@ -381,6 +381,8 @@ class SerialLevellingResult:
         Smallest distance of the centre of mass's vertical to an edge of the feet's polygon, m.
     clearance : float
         Lowest underside corner's height above the feet's plane, m.
+    note : str
+        What stood between the solver and a command, for the log (the loop's notes; "").
     """
 
     joints: np.ndarray
@@ -403,6 +405,7 @@ class SerialLevellingResult:
     clearance: float
     leg_names: tuple[str, ...] = ()
     joint_names: tuple[str, ...] = sl.SerialLeg.joint_names
+    note: str = ""
 
 
 def finish(model: "Model", problem: SerialProblem, x, *, solver_status: str, method: str,
