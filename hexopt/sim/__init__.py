@@ -3,7 +3,9 @@
 * :class:`Twin` (:mod:`hexopt.sim.twin`) — the twin: physics, MPU-6050 register emulator as
   ``twin.i2c_bus``, Maestro emulator on a pty as ``twin.maestro_port``, lock-step
   ``twin.clock``. Needs ``mujoco`` (``pip install 'hexopt[sim]'``).
-* :func:`twin_mjcf` (:mod:`hexopt.sim.mjcf`) — the generated MJCF text.
+* :func:`twin_mjcf` (:mod:`hexopt.sim.mjcf`) — the generated MJCF text; a 3-DOF model's is
+  :func:`hexopt.sim.mjcf_serial.serial_twin_mjcf`, and ``Twin(model)`` of such a model is
+  :class:`hexopt.sim.twin_serial.SerialTwin` (joint read-outs as (6, 3) arrays).
 * :class:`TwinConfig`, :class:`ImuErrorModel` (:mod:`hexopt.sim.config`) — every tunable number.
 * :class:`ServoParams`, :data:`S3111` (:mod:`hexopt.sim.servo_model`) — the servo type.
 * :class:`AsBuilt`, :class:`AsBuiltSpec`, :func:`draw_as_built` (:mod:`hexopt.sim.as_built`) —

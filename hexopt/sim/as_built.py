@@ -45,6 +45,7 @@ from hexopt.imu.registers import DEG, STANDARD_GRAVITY
 from hexopt.robot import linkage as lk
 from hexopt.robot import tilt
 from hexopt.robot.kinematics import foot_position_expr
+from hexopt.robot.leg_kinds import SERIAL_3DOF
 from hexopt.robot.servo import PCA9685_OSCILLATOR_TOLERANCE, STANDARD_SERVO_STALL_TORQUE_NM
 from hexopt.sim.servo_model import S3111, actual_angle  # noqa: F401 (re-exported)
 
@@ -162,10 +163,11 @@ class AsBuiltSpec:
     link_tolerance_mm : float
         ±, each link length and pivot coordinate of each leg's linkage (AB, BC, the rocker's
         IC and ID — DC follows —, EG = FD, GH, the foot hole's offset from the bar, D, E and
-        the hip axis position), mm. [assumed] 0.2 mm: laser-cut parts (hole position and
+        the hip axis position; a 3-DOF leg's coxa, femur and tibia lengths and its foot's
+        offset from the tibia's line), mm. [assumed] 0.2 mm: laser-cut parts (hole position and
         kerf), drilled-out pivots.
     hip_position_tolerance_mm : float
-        ±, each coordinate of each hip position in the body frame, mm. [assumed] 0.5 mm:
+        ±, each coordinate of each hip position (a 3-DOF leg's coxa mount) in the body frame, mm. [assumed] 0.5 mm:
         hand-drilled body plate.
     com_offset_mm : tuple of 3 float
         ±, the body's centre of mass from the body centre (x, y, z), mm. [assumed] 5, 3, 3 mm:
@@ -298,9 +300,10 @@ class AsBuilt:
     build_seed : int or None
         The seed it was drawn from (None: the robot as drawn, :meth:`ideal`).
     spec : AsBuiltSpec
-    servo_offset : numpy.ndarray, shape (12,)
-        Angle error at each servo's neutral pulse, rad (``model.servos`` order).
-    servo_gain : numpy.ndarray, shape (12,)
+    servo_offset : numpy.ndarray, shape (12,) (18 for 3-DOF legs)
+        Angle error at each servo's neutral pulse, rad (``model.servos`` order: hip, knee per
+        leg; coxa, femur, tibia per 3-DOF leg).
+    servo_gain : numpy.ndarray, shape (12,) (18)
         Actual / nominal angle per µs of each servo. Actual angle for pulse p:
         ``neutral + offset + gain · (nominal(p) − neutral)``, nominal = the model's calibration.
     accel_offset : numpy.ndarray, shape (3,)
@@ -321,10 +324,10 @@ class AsBuilt:
     imu_misalignment : numpy.ndarray, shape (3, 3)
         Rotation from the IMU's actual axes to its axes as the model says: the IMU as mounted
         is ``model.imu_rotation @ imu_misalignment`` (IMU axes → body axes).
-    linkages : tuple of Linkage
-        Each leg's linkage as cut (``model.leg_names`` order).
+    linkages : tuple of Linkage (SerialLinks for 3-DOF legs)
+        Each leg's linkage as cut (``model.leg_names`` order); a 3-DOF leg's links.
     hip_positions : numpy.ndarray, shape (6, 3)
-        Each hip frame origin as drilled, body frame, m.
+        Each hip frame origin as drilled (a 3-DOF leg's coxa mount), body frame, m.
     com_offset : numpy.ndarray, shape (3,)
         The body's centre of mass from its centre, body frame, m.
     """
@@ -414,6 +417,13 @@ class AsBuilt:
         """All six tips as built (6, 3), body frame, m."""
         return np.array([self.foot_position(model, i, float(k), float(h))
                          for i, (k, h) in enumerate(zip(knees, hips))])
+
+    def serial_leg(self, model, i: int):
+        """Leg ``i`` of a ``serial-3dof`` model as built: the model's
+        :class:`~hexopt.robot.serial_leg.SerialLeg` with this robot's links (``linkages[i]``)
+        and coxa mount (``hip_positions[i]``); its servo tables and limits are the model's."""
+        return replace(model.legs[i], links=self.linkages[i],
+                       mount_position=tuple(float(x) for x in self.hip_positions[i]))
 
     def arm_angle(self, i: int, knee: float) -> float:
         """Arm hinge angle β (rad, near π) of leg ``i`` as built for true knee θ (rad)."""
@@ -530,15 +540,7 @@ def _draw(model, build_seed, spec: AsBuiltSpec) -> AsBuilt:
     gyro_tempco = _uniform(r_imu, spec.gyro_bias_tempco_dps_per_c * DEG, 3)
     misalignment = _random_rotation(r_imu, math.radians(spec.imu_misalignment_deg))
 
-    tol = spec.link_tolerance_mm * 1e-3
-    linkages = []
-    for i in range(len(model.legs)):
-        link = _linkage_as_cut(model.linkage, r_geom, tol) if tol > 0 else model.linkage
-        if tol > 0:
-            _check_assembles(model, i, link)
-        linkages.append(link)
-    hips = np.array([leg.hip_position for leg in model.legs], float)
-    hips = hips + _uniform(r_geom, spec.hip_position_tolerance_mm * 1e-3, hips.shape)
+    linkages, hips = _geometry(model, r_geom, spec)
     com = _uniform(r_geom, np.asarray(spec.com_offset_mm) * 1e-3, 3)
     gyro_scale = np.eye(3) + np.diag(_uniform(r_gyro, spec.gyro_sensitivity_error, 3))
     gyro_cross = _uniform(r_gyro, spec.gyro_cross_axis, (3, 3))
@@ -551,6 +553,38 @@ def _draw(model, build_seed, spec: AsBuiltSpec) -> AsBuilt:
                    gyro_tempco=gyro_tempco, imu_misalignment=misalignment,
                    linkages=tuple(linkages), hip_positions=hips, com_offset=com,
                    gyro_scale=gyro_scale, plate_tilt=plate_tilt, leg_names=tuple(model.leg_names))
+
+
+def _geometry(model, r_geom, spec: AsBuiltSpec) -> tuple:
+    """(each leg's links as cut, each hip or coxa mount (6, 3) as drilled, body frame, m):
+    the rod linkage's (:func:`_linkage_as_cut`, checked to assemble) or a serial leg's
+    (:func:`_serial_links_as_cut`), then the positions, from the geometry stream ``r_geom``."""
+    tol = spec.link_tolerance_mm * 1e-3
+    serial = getattr(model, "leg_kind", None) == SERIAL_3DOF
+    linkages = []
+    for i, leg in enumerate(model.legs):
+        if serial:
+            linkages.append(_serial_links_as_cut(leg.links, r_geom, tol) if tol > 0 else leg.links)
+            continue
+        link = _linkage_as_cut(model.linkage, r_geom, tol) if tol > 0 else model.linkage
+        if tol > 0:
+            _check_assembles(model, i, link)
+        linkages.append(link)
+    hips = np.array([leg.mount_position if serial else leg.hip_position for leg in model.legs], float)
+    hips = hips + _uniform(r_geom, spec.hip_position_tolerance_mm * 1e-3, hips.shape)
+    return linkages, hips
+
+
+def _serial_links_as_cut(links, rng, tol_m: float):
+    """A serial leg's links with each length (coxa, femur, tibia: axis to axis, the tibia to
+    its tip) off by up to ``tol_m``, and the foot tip off the tibia's line by up to ``tol_m``
+    (a bend of atan(d / L3) added to ``tibia_bend``). Out-of-plane offsets (a femur joint not
+    in the coxa's radial plane) are not drawn: the coxa servo's neutral offset turns the
+    whole leg by up to a degree already."""
+    d = lambda: float(_uniform(rng, tol_m))  # noqa: E731
+    coxa, femur, tibia = links.coxa + d(), links.femur + d(), links.tibia + d()
+    return replace(links, coxa=coxa, femur=femur, tibia=tibia,
+                   tibia_bend=links.tibia_bend + math.atan2(d(), tibia))
 
 
 #: Tag of the PCA9685 boards' clock stream (its own, so every other figure of a robot stays as

@@ -114,6 +114,25 @@ def _f(x) -> str:
     return " ".join(f"{float(v):.12g}" for v in np.atleast_1d(x))
 
 
+def body_placement(model, inclination: float, yaw: float, tips, config: TwinConfig,
+                   build=None, stand=None) -> list:
+    """The free body's qpos at t = 0, [x, y, z, qw, qx, qy, qz] (world, m): the feet ``tips``
+    ((6, 3), body frame, m) on a plane parallel to the slope, the lowest ``drop_height_m``
+    above it; with a ``stand`` (``tips`` unused) the plate's underside that far above the
+    stand's top, parallel to it. Any leg kind: the caller's kinematics give the tips."""
+    n = ground_normal(inclination, yaw)
+    if stand is not None:
+        plate = np.eye(3) if build is None else build.plate_tilt
+        R = world_from_ground(inclination, yaw) @ _rz(yaw) @ plate.T
+        pos = n * (stand.height_m + model.body_size[2] / 2 + config.drop_height_m)
+    else:
+        n_feet, _ = tilt.fit_plane(tips)
+        R = world_from_body(inclination, yaw, n_feet)
+        lowest = min(float(n @ (R @ p)) for p in tips)
+        pos = n * (config.foot_radius_m + config.drop_height_m - lowest)
+    return [*pos, *quat_from_matrix(R)]
+
+
 def initial_qpos(model, inclination: float, yaw: float, knees, hips, config: TwinConfig,
                  build=None, stand=None) -> np.ndarray:
     """qpos at t = 0: the body above the slope, feet ``drop_height_m`` above it (with a
@@ -126,18 +145,10 @@ def initial_qpos(model, inclination: float, yaw: float, knees, hips, config: Twi
     """
     knees = np.asarray(knees, dtype=float)
     hips = np.asarray(hips, dtype=float)
-    n = ground_normal(inclination, yaw)
-    if stand is not None:
-        plate = np.eye(3) if build is None else build.plate_tilt
-        R = world_from_ground(inclination, yaw) @ _rz(yaw) @ plate.T
-        pos = n * (stand.height_m + model.body_size[2] / 2 + config.drop_height_m)
-    else:
+    tips = None
+    if stand is None:
         tips = feet(model, knees, hips) if build is None else build.feet(model, knees, hips)
-        n_feet, _ = tilt.fit_plane(tips)
-        R = world_from_body(inclination, yaw, n_feet)
-        lowest = min(float(n @ (R @ p)) for p in tips)
-        pos = n * (config.foot_radius_m + config.drop_height_m - lowest)
-    q = [*pos, *quat_from_matrix(R)]
+    q = body_placement(model, inclination, yaw, tips, config, build, stand)
     for i, (k, h) in enumerate(zip(knees, hips)):
         beta = arm_joint_angle(model, float(k)) if build is None else build.arm_angle(i, float(k))
         q += [float(h), beta, -beta]
@@ -234,12 +245,13 @@ def _servo_actuators(n: str, c: TwinConfig, loaded: bool = False) -> str:
             f'    <position name="{n}_arm" joint="{n}_arm" kp="{c.actuator_kp:.12g}"/>')
 
 
-def _body_inertial(model, build) -> str:
+def _body_inertial(model, build, mass: float | None = None) -> str:
     """An explicit ``<inertial>`` for a centre of mass off the body centre (as built): the
-    box's mass and inertia about its own axes, moved by ``build.com_offset``; "" otherwise."""
+    box's mass (``mass`` kg, default ``model.body_mass``) and inertia about its own axes, moved
+    by ``build.com_offset``; "" otherwise."""
     if build is None or not np.any(build.com_offset):
         return ""
-    m = model.body_mass
+    m = model.body_mass if mass is None else mass
     x, y, z = model.body_size
     inertia = (m / 12.0 * (y * y + z * z), m / 12.0 * (x * x + z * z), m / 12.0 * (x * x + y * y))
     return f'\n      <inertial pos="{_f(build.com_offset)}" mass="{m:.12g}" diaginertia="{_f(inertia)}"/>'
@@ -292,8 +304,12 @@ def _ground_xml(c: TwinConfig, R_g, ground_turns: bool, terrain, stand) -> tuple
 
 def _document(model, c: TwinConfig, R_g, qpos0, legs_xml: str, equality_xml: str,
               actuator_xml: str, ctrl0, build=None, ground_turns: bool = False, terrain=None,
-              stand=None) -> str:
-    """The whole MJCF: options, defaults, ground, body with IMU site and legs, constraints."""
+              stand=None, body_mass: float | None = None) -> str:
+    """The whole MJCF: options, defaults, ground, body with IMU site and legs, constraints
+    (none: no ``<equality>``). ``body_mass``: the body box's mass, kg (default
+    ``model.body_mass``; a leg kind whose legs carry part of the model's mass passes the rest)."""
+    body_mass = model.body_mass if body_mass is None else body_mass
+    equality = f"  <equality>\n{equality_xml}\n  </equality>\n" if equality_xml else ""
     asset, ground = _ground_xml(c, R_g, ground_turns, terrain, stand)
     bx, by, bz = model.body_size
     plate = "" if build is None or np.array_equal(build.plate_tilt, np.eye(3)) \
@@ -323,17 +339,14 @@ def _document(model, c: TwinConfig, R_g, qpos0, legs_xml: str, equality_xml: str
   <worldbody>
     <light name="sun" pos="0 0 2" dir="0 0 -1" directional="true"/>
 {ground}    <body name="body" pos="{_f(qpos0[:3])}" quat="{_f(qpos0[3:7])}">
-      <freejoint name="root"/>{_body_inertial(model, build)}
+      <freejoint name="root"/>{_body_inertial(model, build, body_mass)}
       <geom name="body_box" type="box" size="{bx / 2:.12g} {by / 2:.12g} {bz / 2:.12g}"{plate}
-            mass="{model.body_mass:.12g}" contype="2" conaffinity="1" condim="3"
+            mass="{body_mass:.12g}" contype="2" conaffinity="1" condim="3"
             solref="{solref}" solimp="{solimp}" rgba="0.3 0.45 0.7 1"/>
       <site name="imu" pos="{_f(model.imu_position)}" quat="{_f(imu_quat)}" size="0.005"/>{legs_xml}
     </body>{_turning_ground(c, R_g) if ground_turns else ""}
   </worldbody>
-  <equality>
-{equality_xml}
-  </equality>
-  <actuator>
+{equality}  <actuator>
 {actuator_xml}
   </actuator>
   <sensor>

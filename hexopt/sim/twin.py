@@ -78,7 +78,7 @@ from hexopt.emulators import ManualClock, MaestroEmulator, Mpu6050Emulator, PtyM
 from hexopt.emulators.maestro_settings import builder_settings
 from hexopt.imu import registers as reg
 from hexopt.robot.kinematics import knee_from_arm_angle
-from hexopt.robot.leg_kinds import require_rod_linkage
+from hexopt.robot.leg_kinds import SERIAL_3DOF
 from hexopt.sim import mjcf
 from hexopt.sim.as_built import conditions_rng, die_temperature, draw_run_conditions
 from hexopt.sim.config import TwinConfig
@@ -109,8 +109,77 @@ class _PhysicsClock:
         return self._twin._t
 
 
-class Twin:
+class _RodLinkageLegs:
+    """The rod-linkage leg kind's parts of :class:`Twin`: its pose (knees, hips), MJCF, servo
+    drive, Maestro settings and joint read-outs. The 3-DOF twin
+    (:class:`hexopt.sim.twin_serial.SerialTwin`) overrides each with its own."""
+
+    def _stance_pose(self, stance):
+        """The pose to start at: (knees, hips), each (6,) rad (default ``model.stance()``)."""
+        if stance is None:
+            return self.model.stance()
+        return np.asarray(stance[0], float), np.asarray(stance[1], float)
+
+    def _servo_angles(self, pose):
+        """The pose's joint angles in ``model.servos`` order (hip, knee per leg), rad."""
+        knees, hips = pose
+        return np.ravel(np.column_stack([hips, knees]))
+
+    def _pose_of(self, angles):
+        """The inverse of :meth:`_servo_angles`: (knees, hips) of servo-order angles."""
+        return angles[1::2].copy(), angles[0::2].copy()
+
+    def _mjcf(self, pose) -> str:
+        """The MJCF of the robot standing at ``pose``."""
+        knees, hips = pose
+        return mjcf.twin_mjcf(self.model, self.inclination, self.yaw, knees, hips, self.config,
+                              self.build, ground_turns=self.ground_motion is not None,
+                              terrain=self.terrain, stand=self.stand)
+
+    def _servo_drive(self, m):
+        """The servos' drive of the MuJoCo model ``m``; indexes the hip and arm hinges."""
+        drive = ServoDrive(self.model, self.servos, self.build, m, self.mj_data)
+        self._hip_q, self._arm_q = drive.hip_q, drive.arm_q
+        self._servo_hip = np.arange(0, 12, 2)
+        self._servo_knee = np.arange(1, 12, 2)
+        return drive
+
+    def _maestro_settings(self):
+        """The emulated Maestro's settings as a builder makes them, "On startup or error" = Ignore."""
+        return builder_settings(self.model, on_error="ignore")
+
+    def joint_angles(self):
+        """(knees, hips), each (6,) rad, ``model.leg_names`` order, from the physics.
+
+        Knees are recovered from the arm hinge angle β through the four-bar.
+        """
+        q = self.mj_data.qpos
+        hips = q[self._hip_q].copy()
+        if self.build is not None:
+            knees = np.array([self.build.knee_from_arm(self.model, i, float(b))
+                              for i, b in enumerate(q[self._arm_q])])
+        else:
+            knees = np.array([knee_from_arm_angle(self.model, n, float(b))
+                              for n, b in zip(self.model.leg_names, q[self._arm_q])])
+        return knees, hips
+
+    def servo_angles(self):
+        """(knees, hips), each (6,) rad: the servo shafts' angles (the actuators' targets)."""
+        a = self.servos.angle
+        return a[self._servo_knee].copy(), a[self._servo_hip].copy()
+
+    def servo_torques(self):
+        """(knees, hips), each (6,) N·m: the torque each servo put on its joint in the last
+        step, at the servo shaft (torque servos only; zeros for rigid ones)."""
+        t = getattr(self.servos, "torque_nm", np.zeros(12))
+        return t[self._servo_knee].copy(), t[self._servo_hip].copy()
+
+
+class Twin(_RodLinkageLegs):
     """MuJoCo twin of ``model`` standing on a slope, served through the hardware emulators.
+
+    A ``serial-3dof`` model gets the 3-DOF twin, :class:`hexopt.sim.twin_serial.SerialTwin`
+    (a subclass: its legs, its servos and its read-outs' (6, 3) joint layout).
 
     Parameters
     ----------
@@ -124,7 +193,8 @@ class Twin:
         Seeds the IMU biases and noise.
     config : TwinConfig, optional
     stance : (knees, hips), optional
-        Initial joint angles (6,) each, rad; default ``model.stance()``. The Maestro emulator
+        Initial joint angles (6,) each, rad; default ``model.stance()`` (a 3-DOF model: a (6, 3)
+        array of (coxa, femur, tibia), :class:`hexopt.sim.twin_serial.SerialTwin`). The Maestro emulator
         starts with these angles' pulses (by the model's calibration), the servos at the
         angles those pulses mean to them (these angles, unless ``build`` says otherwise).
     build : hexopt.sim.as_built.AsBuilt, optional
@@ -159,8 +229,9 @@ class Twin:
         What the servos take their pulses from.
     server : PtyMaestroServer or None
     servos : ServoBank or LoadedServoBank
-        The 12 servos, in ``model.servos`` order (hip, knee per leg): rigid (as drawn, or a
-        build with ``rigid_servos``) or torque-limited (as built).
+        The 12 servos, in ``model.servos`` order (hip, knee per leg; a 3-DOF model's 18: coxa,
+        femur, tibia): rigid (as drawn, or a build with ``rigid_servos``) or torque-limited (as
+        built).
     accel_bias_m_s2, gyro_bias_rad_s : numpy.ndarray
         The biases drawn for this twin, IMU frame (``config.imu``; the as-built offsets are
         in ``build``).
@@ -172,9 +243,17 @@ class Twin:
         The generated MJCF.
     """
 
+    def __new__(cls, model, *args, **kwargs):
+        # A 3-DOF model's twin is the serial one (its legs, servos and read-outs): Twin(model)
+        # is the one way in for every leg kind.
+        if cls is Twin and getattr(model, "leg_kind", None) == SERIAL_3DOF:
+            from hexopt.sim.twin_serial import SerialTwin  # noqa: PLC0415 - only for such a model
+
+            cls = SerialTwin
+        return super().__new__(cls)
+
     def __init__(self, model, *, inclination, yaw, seed=0, config=TwinConfig(), stance=None,
                  build=None, ground_motion=None, terrain=None, stand=None, ambient_c=None):
-        require_rod_linkage(model, "the MuJoCo twin")  # its MJCF builds the rod linkage
         self.model = model
         #: A ground that is not one plane (:class:`hexopt.sim.terrain.Ramp`), None: the plane
         #: of ``inclination`` and ``yaw``.
@@ -190,14 +269,13 @@ class Twin:
         self.seed = seed
         self.config = config
         self.build = build
-        knees, hips = model.stance() if stance is None else (np.asarray(stance[0], float),
-                                                            np.asarray(stance[1], float))
+        pose = self._stance_pose(stance)
         # run seed: gyro bias, noise (as always), the stop points; the fourth child is no longer
         # used (the run conditions have their own stream, conditions_rng)
         rng_bias, rng_noise, rng_stop, _ = (np.random.default_rng(s) for s in
                                             np.random.SeedSequence(seed).spawn(4))
-        initial_us, knees, hips = self._place_servos(knees, hips, rng_stop)
-        self._load_physics(knees, hips)
+        initial_us, pose = self._place_servos(pose, rng_stop)
+        self._load_physics(pose)
         self._index_model()
         self.imu_signal = ImuSignal(config.imu, build, rng_bias, rng_noise, self.mj_data.sensordata,
                                     self._acc_adr, self._gyr_adr)
@@ -220,21 +298,20 @@ class Twin:
         #: :mod:`hexopt.sim.video`; it must not change the physics); None: nothing.
         self.on_step = None
 
-    def _place_servos(self, knees, hips, rng_stop):
+    # -- start-up --------------------------------------------------------------------------
+
+    def _place_servos(self, pose, rng_stop):
         """The servos at the stance's pulses (by the model's calibration), turned into angles by
-        the servos as built; returns (the pulses {channel: µs}, knees, hips rad as they stand)."""
-        # model.servos order is (hip, knee) per leg
-        nominal = np.ravel(np.column_stack([hips, knees]))
+        the servos as built; returns (the pulses {channel: µs}, the pose as they stand)."""
+        nominal = self._servo_angles(pose)
         initial_us = {cal.channel: cal.pulse_us(a) for cal, a in zip(self.model.servos, nominal)}
         self.servos = servo_bank(self.model, self.config, self.build, nominal, rng_stop)
         placed = place_servos(self.servos, self.model, initial_us)
-        return (initial_us, knees, hips) if placed is None else (initial_us, *placed)
+        return initial_us, (pose if placed is None else self._pose_of(placed))
 
-    def _load_physics(self, knees, hips):
-        """The MJCF of the robot standing at (knees, hips), loaded and at its keyframe."""
-        self.xml = mjcf.twin_mjcf(self.model, self.inclination, self.yaw, knees, hips, self.config,
-                                  self.build, ground_turns=self.ground_motion is not None,
-                                  terrain=self.terrain, stand=self.stand)
+    def _load_physics(self, pose):
+        """The MJCF of the robot standing at ``pose``, loaded and at its keyframe."""
+        self.xml = self._mjcf(pose)
         self.mj_model = mujoco.MjModel.from_xml_string(self.xml)
         if self.terrain is not None:
             self.mj_model.hfield_data[:] = self.terrain.mjcf("")[2]
@@ -266,10 +343,7 @@ class Twin:
             j = m.joint("ground_turn").id
             self._ground_q, self._ground_v = int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])
             self._ground_pose = GroundPose(self.inclination, self.yaw, np.zeros(3))
-        self._drive = ServoDrive(self.model, self.servos, self.build, m, self.mj_data)
-        self._hip_q, self._arm_q = self._drive.hip_q, self._drive.arm_q
-        self._servo_hip = np.arange(0, 12, 2)
-        self._servo_knee = np.arange(1, 12, 2)
+        self._drive = self._servo_drive(m)
 
     def _start_emulators(self, initial_us, temperature):
         """The clock, the MPU-6050 emulator and the servo controller's: the Maestro and its pty
@@ -295,7 +369,7 @@ class Twin:
         # covers its calibrated limits (rounded out to the 16 us the Maestro stores), "On
         # startup or error" = Ignore, start-up speed/acceleration 0 (the runner sets its own)
         self.maestro = MaestroEmulator(clock=self._phys_clock, initial_us=initial_us,
-                                       settings=builder_settings(self.model, on_error="ignore"),
+                                       settings=self._maestro_settings(),
                                        on_change=self._drive.on_maestro_change)
         self.server = PtyMaestroServer(self.maestro).start()
         self.maestro_port = self.server.port_path
@@ -481,32 +555,6 @@ class Twin:
         """Angle between body z and the world vertical, rad."""
         u = self.true_up_body()
         return math.atan2(math.hypot(u[0], u[1]), u[2])
-
-    def joint_angles(self):
-        """(knees, hips), each (6,) rad, ``model.leg_names`` order, from the physics.
-
-        Knees are recovered from the arm hinge angle β through the four-bar.
-        """
-        q = self.mj_data.qpos
-        hips = q[self._hip_q].copy()
-        if self.build is not None:
-            knees = np.array([self.build.knee_from_arm(self.model, i, float(b))
-                              for i, b in enumerate(q[self._arm_q])])
-        else:
-            knees = np.array([knee_from_arm_angle(self.model, n, float(b))
-                              for n, b in zip(self.model.leg_names, q[self._arm_q])])
-        return knees, hips
-
-    def servo_angles(self):
-        """(knees, hips), each (6,) rad: the servo shafts' angles (the actuators' targets)."""
-        a = self.servos.angle
-        return a[self._servo_knee].copy(), a[self._servo_hip].copy()
-
-    def servo_torques(self):
-        """(knees, hips), each (6,) N·m: the torque each servo put on its joint in the last
-        step, at the servo shaft (torque servos only; zeros for rigid ones)."""
-        t = getattr(self.servos, "torque_nm", np.zeros(12))
-        return t[self._servo_knee].copy(), t[self._servo_hip].copy()
 
     def servos_moving(self):
         """True while any servo shaft is moving toward its command."""

@@ -1,4 +1,5 @@
-"""The twin's twelve servos between the emulated servo controller and the MuJoCo actuators:
+"""The twin's servos (twelve, or eighteen on 3-DOF legs) between the emulated servo controller
+and the MuJoCo actuators:
 which servo model a robot has (rigid and exact as drawn, rigid as built, or torque-limited as
 built), where each stands at the start, and every physics step the controller's pulses in (the
 Maestro emulator's, or what the PCA9685 boards emit: :class:`BoardOutputs`) and the actuators'
@@ -39,8 +40,8 @@ def servo_bank(model, config, build, nominal, rng_stop):
 
 def place_servos(servos, model, initial_us: dict):
     """Stand servos that map pulses as built where the pulses ``initial_us`` ({channel: µs})
-    put them; returns their (knees, hips), each (6,) rad, or None when they map exactly
-    (an exact servo stands where it was drawn)."""
+    put them; returns their angles (rad, ``model.servos`` order), or None when they map
+    exactly (an exact servo stands where it was drawn)."""
     if not servos._as_built_map:
         return None
     pulses = np.zeros(1 + max(c.channel for c in model.servos))
@@ -50,7 +51,7 @@ def place_servos(servos, model, initial_us: dict):
     servos.angle = servos.command.copy()
     if isinstance(servos, LoadedServoBank):
         servos.setpoint = servos.angle.copy()
-    return servos.angle[1::2].copy(), servos.angle[0::2].copy()
+    return servos.angle.copy()
 
 
 class ServoDrive:
@@ -99,6 +100,10 @@ class ServoDrive:
             self._maestro_dirty = False
             self._maestro_tick = tick
             self.servos.set_pulses(maestro.positions_us())
+        self._actuate(h)
+
+    def _actuate(self, h: float) -> None:
+        """The servos stepped by ``h`` s into the actuators' controls."""
         if self._arm_to_knee is not None:
             self._update_loaded(h)
             return
@@ -127,6 +132,47 @@ class ServoDrive:
         for k, (u_hip, u_arm) in enumerate(zip(self._hip_u_list, self._arm_u_list)):
             ctrl[u_hip] = tau[2 * k]
             ctrl[u_arm] = tau[2 * k + 1] * ratio[k]
+
+
+class SerialServoDrive(ServoDrive):
+    """The servos of a 3-DOF robot driving its joints directly (no linkage between a servo's
+    shaft and its joint): servo k (``model.servos`` order: coxa, femur, tibia per leg) is the
+    actuator and joint "<leg>_<joint>" of :mod:`hexopt.sim.mjcf_serial`; the pulses come in
+    as :meth:`ServoDrive.update` takes them.
+
+    Attributes
+    ----------
+    joint_q : numpy.ndarray, (6, 3)
+        ``qpos`` address of each leg's coxa, femur and tibia hinge.
+    """
+
+    def __init__(self, model, servos, mj_model, mj_data):  # noqa: D107 - the class says it
+        self.model, self.servos, self.mj_data = model, servos, mj_data
+        m = mj_model
+        names = [f"{leg.name}_{j}" for leg in model.legs for j in leg.joint_names]
+        self.joint_q = np.array([m.jnt_qposadr[m.joint(n).id] for n in names]).reshape(len(model.legs), -1)
+        self._q = self.joint_q.ravel().tolist()
+        self._v = [int(m.jnt_dofadr[m.joint(n).id]) for n in names]
+        self._u = [int(m.actuator(n).id) for n in names]
+        self._loaded = isinstance(servos, LoadedServoBank)
+        self._maestro_dirty = True
+        self._maestro_tick = None
+
+    def _actuate(self, h: float) -> None:
+        """Torque servos: each servo's torque from its joint's angle and speed; rigid ones:
+        the position actuators' targets are the shafts' angles."""
+        ctrl = self.mj_data.ctrl
+        if self._loaded:
+            q, v = self.mj_data.qpos, self.mj_data.qvel
+            tau = self.servos.torque(h, [q[i] for i in self._q], [v[i] for i in self._v]).tolist()
+            for u, t in zip(self._u, tau):
+                ctrl[u] = t
+            return
+        changed = self.servos.step(h)
+        if changed.any():
+            ang = self.servos.angle
+            for i in np.flatnonzero(changed):
+                ctrl[self._u[i]] = ang[i]
 
 
 class BoardOutputs:
