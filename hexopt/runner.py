@@ -91,6 +91,11 @@ class SessionFront:
         return self.session.ledger.hips
 
     @property
+    def joints(self):
+        """Every joint held, (6, n) rad (a 3-DOF robot's coxa, femur, tibia per leg)."""
+        return self.session.ledger.q
+
+    @property
     def target(self):
         """The commanded attitude (:class:`~hexopt.levelling.attitude.AttitudeTarget`), None:
         level."""

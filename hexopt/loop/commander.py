@@ -118,13 +118,13 @@ class Commander:
                 raise HexoptError(f"{self.name()} cannot report the servos' positions: give the pose "
                                   f"they hold at the start")
             pulses = self.positions_us()
-            led.knees, led.hips = led.pose_from(pulses)
+            led.joints = led.joints_from(pulses)
             led.held_us = pulses
         else:
-            led.held_us = dict(self.servo_map.pulses_us(led.knees, led.hips).items())
+            led.held_us = dict(self.servo_map.pulses_us(joints=led.joints).items())
         if self.config.deadband_compensation:
-            self.compensator = DeadbandApproach(self.servo_map, led.knees, led.hips,
-                                                approach_sign=self._approach_sign)
+            self.compensator = DeadbandApproach(self.servo_map, approach_sign=self._approach_sign,
+                                                joints=led.joints)
             self.compensator.reset(led.held_us)
             led.listeners.append(self.compensator.reset)
         self.recorder.event("pose", f"read from {readback_source(self.servo)}" if not pose_given else "given")
@@ -187,6 +187,38 @@ class Commander:
         self.resync("after the move")
         if settle:
             self.meter.settle(self.settle_rate, base_rate)
+        self.recorder.event("servos_stopped")
+
+    def command_path(self, poses, *, base_rate=None) -> None:
+        """Send a path of poses in turn — a 3-DOF body's path with its feet where they stand
+        (:func:`hexopt.levelling.serial_path.body_path`) — waiting for each step's move, then
+        re-sync and wait for the body as :meth:`command` does.
+
+        Every step's pulses are checked before the first is sent (a ServoLimitError sends
+        nothing). No dead-band back-off: a back-off moves one joint alone, which on a serial leg
+        drags its foot; the steps go out as they are (each at least one dead band, by the
+        path's step) and the dead-band approach restarts from the last.
+
+        Parameters
+        ----------
+        poses : sequence of (6, n) arrays
+            rad, in :attr:`PoseLedger.q` layout; the last is where the move ends.
+        base_rate : (3,) array, optional
+            As :meth:`command`.
+        """
+        names = self.ledger.model.joint_names
+        steps = [{j: np.asarray(q, float)[:, k] for k, j in enumerate(names)} for q in poses]
+        targets = [self.servo_map.targets(joints=step) for step in steps]  # all checked first
+        for pose, target in zip(poses, targets):
+            self.send(target)
+            self.ledger.set_q(pose)
+            self.wait_for_servos("the command")
+        if self.compensator is not None:
+            self.compensator.reset(self.ledger.held_us)
+        self.recorder.event("command", f"iteration {self.recorder.iteration}: the body's path in "
+                                       f"{len(poses)} step(s), the feet where they stand")
+        self.resync("after the move")
+        self.meter.settle(self.settle_rate, base_rate)
         self.recorder.event("servos_stopped")
 
     def send(self, targets: dict) -> None:

@@ -36,14 +36,13 @@ class Recorder:
 
     def event(self, event: str, detail: str = "", roll=float("nan"), pitch=float("nan")) -> None:
         """One event row (roll and pitch: the paper's, rad, or NaN)."""
-        self.log.write(self.now(), roll, pitch, self.iteration, self.ledger.knees, self.ledger.hips, event, detail)
+        self.log.write(self.now(), roll, pitch, self.iteration, *self.ledger.logged(), event, detail)
         if self.on_event is not None:
             self.on_event(event, self.now())
 
     def sample(self, sample, roll: float, pitch: float) -> None:
         """One sample row (the trace's roll and pitch, rad)."""
-        self.log.write(sample.t_s, roll, pitch, self.iteration, self.ledger.knees, self.ledger.hips,
-                       "sample", sample=sample)
+        self.log.write(sample.t_s, roll, pitch, self.iteration, *self.ledger.logged(), "sample", sample=sample)
 
     def note(self, event: str, detail: str) -> None:
         """An event while the run ends: a log that fails now only adds to the message (and

@@ -47,8 +47,9 @@ def start_at_rest(servo, servo_map, model, sleep, *, speed: int = SERVO_SPEED_LI
     """
     if not needs_rest_pose(servo):
         return None
-    knees, hips = model.stance()
-    targets = servo_map.targets(knees, hips)
+    # every joint's stance by name: a rod-linkage leg's hip and knee, a 3-DOF leg's three
+    stance = {j: [leg.stance_angle(j) for leg in model.legs] for j in model.joint_names}
+    targets = servo_map.targets(joints=stance)
     held = {ch: us for ch in targets if (us := servo.get_position_us(ch)) > 0}
     steps = ramp(held, targets, speed, REST_STEP_S)
     for k, step in enumerate(steps):

@@ -62,14 +62,17 @@ class DeadbandApproach:
     servo_map : ServoMap
     knees, hips : (6,) arrays
         The pose last commanded (where the servos stopped, within half a dead band), rad.
+    joints : dict, optional
+        ``{joint: (6,) array}``: that pose by joint name (any leg kind), instead.
     approach_sign : dict, optional
         ``{channel: +1 or -1}``: the pulse direction each servo approaches its targets from
         (+1: increasing pulse); default +1 everywhere.
     """
 
-    def __init__(self, servo_map, knees, hips, approach_sign: dict | None = None):
+    def __init__(self, servo_map, knees=None, hips=None, approach_sign: dict | None = None, *,
+                 joints: dict | None = None):
         self.servo_map = servo_map
-        self.position_us = servo_map.pulses_us(knees, hips)
+        self.position_us = servo_map.pulses_us(knees, hips, joints=joints)
         self.approach_sign = dict(approach_sign or {})
 
     def reset(self, pulses_us: dict) -> None:

@@ -151,3 +151,55 @@ def rig(model, up_start, *, capabilities: ServoCapabilities = MAESTRO, **plant):
     imu = PlantImu(model, servo_map, servo, clock, up_start, **plant)
     imu.pose()
     return servo, imu, servo_map, clock
+
+
+def kabsch(body_points, world_points) -> tuple[np.ndarray, np.ndarray]:
+    """(R, t) of the rigid motion taking ``body_points`` (n, 3) onto ``world_points`` best in
+    least squares (Kabsch, with the reflection excluded): world ≈ R body + t."""
+    b, w = np.asarray(body_points, float), np.asarray(world_points, float)
+    cb, cw = b.mean(axis=0), w.mean(axis=0)
+    u, _, vt = np.linalg.svd((b - cb).T @ (w - cw))
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    R = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+    return R, cw - R @ cb
+
+
+class SerialPlantImu(PlantImu):
+    """:class:`PlantImu` of a 3-DOF robot whose feet stay where they stood: the body is the
+    rigid motion (:func:`kabsch`, not the solver's own pose) that puts the feet of the joints
+    the controller outputs now onto the feet of the start, and reads the start's gravity-up
+    turned by it, the turn scaled by ``gain``; ``jammed`` legs keep their start joints."""
+
+    def pose(self):
+        angles = self.servo_map.angles_from_pulses(self.servo.pulses_us)
+        q = np.column_stack([angles[j] for j in self.model.joint_names])
+        if self.start_pose is None:
+            self.start_pose = q.copy()
+        for i in self.jammed:
+            q[i] = self.start_pose[i]
+        return q
+
+    def up_body(self) -> np.ndarray:
+        from hexopt.levelling.serial_path import feet_of
+
+        q = self.pose()
+        up = self.up_start
+        if self.ground_rate is not None:
+            up = tilt.from_rotation_vector(-self.ground_rate * self.clock.t) @ up
+        R, _ = kabsch(feet_of(self.model, q), feet_of(self.model, self.start_pose))
+        turn = tilt.rotation_vector(up, R.T @ up) * self.gain
+        return tilt.from_rotation_vector(turn) @ up
+
+
+def serial_rig(model, up_start, *, capabilities: ServoCapabilities = MAESTRO, **plant):
+    """(servo, imu, servo_map, clock) of a 3-DOF ``model`` standing at its stance under ``up_start``."""
+    from hexopt.servo import ServoMap
+
+    servo_map = ServoMap.from_model(model)
+    q = np.array([leg.stance for leg in model.legs])
+    joints = {j: q[:, k] for k, j in enumerate(model.joint_names)}
+    servo = ScriptedServo(capabilities=capabilities, pulses_us=dict(servo_map.pulses_us(joints=joints)))
+    clock = Clock()
+    imu = SerialPlantImu(model, servo_map, servo, clock, up_start, **plant)
+    imu.pose()
+    return servo, imu, servo_map, clock

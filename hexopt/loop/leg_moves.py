@@ -1,0 +1,214 @@
+"""What the levelling job does that depends on the legs' kind, behind one interface chosen once
+per session (:func:`leg_moves`): so :class:`~hexopt.loop.level_job.LevelJob` and
+:class:`~hexopt.loop.session.Session` run rod-linkage and 3-DOF robots without a branch on
+the kind.
+
+- :class:`RodLinkageMoves` (``rod-linkage-2dof``): the :class:`~hexopt.levelling.leveller.Leveller`
+  on (knees, hips), a command of the knees interpolated for damping, the knees' missing turns
+  and probes before "beyond reach" (:mod:`hexopt.loop.probe`), the stance figures at the end.
+- :class:`SerialMoves` (``serial-3dof``): the
+  :class:`~hexopt.levelling.serial_leveller.SerialLeveller` on the (6, 3) joints with the
+  feet fixed where they stand, every command the body's path
+  (:func:`hexopt.levelling.serial_path.body_path`, a damped one a fraction of it), its
+  solution refused below the stability margin. Not yet for 3-DOF legs: the knee probes (a
+  give-up says so), calibration files, hold mode (refused in one line at the start).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hexopt.robot.leg_kinds import SERIAL_3DOF, LegKindError
+
+
+class RodLinkageMoves:
+    """The rod-linkage robot's moves (the module doc).
+
+    Parameters
+    ----------
+    session : Session
+    """
+
+    def __init__(self, session):
+        self.session = session
+
+    @staticmethod
+    def solver(model, method: str):
+        """The run's solver for ``method`` (:func:`hexopt.solve.solver_for`)."""
+        from hexopt.solve import solver_for  # "compiled" loads the library once, no CasADi
+
+        return solver_for(model, method)
+
+    @staticmethod
+    def stance(model) -> dict:
+        """The ledger's start pose: ``{"knees": …, "hips": …}`` (:class:`PoseLedger` keywords)."""
+        knees, hips = model.stance()
+        return {"knees": knees, "hips": hips}
+
+    def leveller(self, band, max_iterations: int):
+        """A leveller of ``band`` in the run's frame, solving with :meth:`Session.solve`."""
+        ses = self.session
+        return ses.frame.leveller(ses.model, band, max_iterations, ses.solve)
+
+    def decide(self, leveller, up):
+        """The leveller's decision for ``up`` (its frame) and the pose held."""
+        led = self.session.ledger
+        return leveller.step(up, led.knees, led.hips)
+
+    @staticmethod
+    def has_pose(decision) -> bool:
+        """Whether the decision carries a pose to command (a give-up beyond reach does)."""
+        return decision.knees is not None
+
+    def snapshot(self):
+        """The pose held, for :meth:`missing`: (knees, hips)."""
+        led = self.session.ledger
+        return led.knees.copy(), led.hips.copy()
+
+    def correct(self, decision, k: float, base_rate) -> None:
+        """Command a correction, the knees ``k`` of the way to the decision's (damping)."""
+        led = self.session.ledger
+        knees = led.knees + k * (np.asarray(decision.knees, float) - led.knees)
+        self.session.commander.command(knees, decision.hips, base_rate=base_rate)
+
+    def move_to(self, decision) -> None:
+        """Command the decision's pose as it is (the give-up's most level pose)."""
+        self.session.commander.command(decision.knees, decision.hips)
+
+    def missing(self, before, up_before, up_after) -> np.ndarray:
+        """Each knee's missing turn of the command from ``before`` (:meth:`snapshot`), rad
+        (:func:`hexopt.levelling.response.missing_turns`)."""
+        from hexopt.calibration.estimate import nominal_sag
+        from hexopt.levelling.response import missing_turns
+
+        ses, led = self.session, self.session.ledger
+        sag = ses.sag if ses.sag is not None else nominal_sag(ses.model)
+        return missing_turns(ses.model, before[0], before[1], led.knees, led.hips, up_before, up_after, sag)
+
+    def probe(self, suspicion, decision, up_body) -> tuple[list, str]:
+        """Probe the knees before "beyond reach" (:func:`hexopt.loop.probe.probe_knees`):
+        (the knees left unprobed, a note for the give-up row)."""
+        from hexopt.loop.probe import probe_knees, probe_order
+
+        ses = self.session
+        order = probe_order(suspicion, np.asarray(decision.knees, float) - ses.ledger.knees)
+        return probe_knees(ses, up_body, ses.now(), order), ""
+
+    def standing(self, up):
+        """(inclination deg, yaw deg, stability margin mm) at the end
+        (:func:`hexopt.levelling.stability.standing_figures`)."""
+        from hexopt.levelling.stability import standing_figures
+
+        ses = self.session
+        return standing_figures(ses.model, ses.ledger.knees, ses.ledger.hips, up,
+                                sag=None if ses.calibration is None else ses.calibration.sag())
+
+
+class SerialMoves(RodLinkageMoves):
+    """The 3-DOF robot's moves (the module doc)."""
+
+    #: Why a give-up of a 3-DOF robot probes nothing.
+    NO_PROBES = "; no joint probes before giving up: they are the rod-linkage knees' so far"
+
+    def __init__(self, session):
+        super().__init__(session)
+        cfg = session.config
+        if session.calibration is not None:
+            raise LegKindError(f"{SERIAL_3DOF} legs: not yet supported by the levelling loop's "
+                               f"calibration (--calibration) ({session.model.path})")
+        if cfg.hold_s is not None:
+            raise LegKindError(f"{SERIAL_3DOF} legs: not yet supported by hold mode ({session.model.path})")
+
+    @staticmethod
+    def solver(model, method: str):
+        """The run's 3-DOF solver for ``method`` (:func:`hexopt.solve.serial_solver_for`)."""
+        from hexopt.solve import serial_solver_for
+
+        return serial_solver_for(model, method)
+
+    @staticmethod
+    def stance(model) -> dict:
+        """The ledger's start pose: ``{"joints": (6, 3)}``."""
+        return {"joints": np.array([leg.stance for leg in model.legs])}
+
+    def solve(self, model, joints, up, target_up=None):
+        """The run's solve, refused below the stability margin before anything moves (the NLP
+        bounds it; the closed form's fallback does not)."""
+        from hexopt.levelling.stability import StabilityError
+
+        result = self.session._solve(model, joints, up, target_up)
+        if result.stability_margin < model.min_stability_margin - 1e-9:
+            raise StabilityError(f"levelling pose refused before anything moves: stability margin "
+                                 f"{result.stability_margin * 1e3:.1f} mm is below the minimum "
+                                 f"{model.min_stability_margin * 1e3:g} mm (model {model.path}: "
+                                 f"[body] min_stability_margin_mm)")
+        return result
+
+    def leveller(self, band, max_iterations: int):
+        """A :class:`SerialLeveller` of ``band`` in the run's frame."""
+        from hexopt.levelling.serial_leveller import SerialLeveller
+
+        ses = self.session
+        return SerialLeveller(ses.model, band=band, max_iterations=max_iterations, solve=self._timed,
+                              frame=ses.frame)
+
+    def _timed(self, model, joints, up, target_up=None):
+        """:meth:`solve`, its wall time in the summary's ``solve_ms``."""
+        import time
+
+        t0 = time.perf_counter()
+        try:
+            return self.solve(model, joints, up, target_up)
+        finally:
+            self.session.summary.solve_ms.append((time.perf_counter() - t0) * 1e3)
+
+    def decide(self, leveller, up):
+        return leveller.step(up, self.session.ledger.q)
+
+    @staticmethod
+    def has_pose(decision) -> bool:
+        return decision.joints is not None
+
+    def snapshot(self):
+        return self.session.ledger.q.copy()
+
+    def correct(self, decision, k: float, base_rate) -> None:
+        """Command the body's path to the decision's pose, ``k`` of the way (damping: the body
+        turned and moved that fraction, the feet still where they stand)."""
+        self._path(decision, k, base_rate)
+
+    def move_to(self, decision) -> None:
+        """Command the body's whole path to the decision's pose."""
+        self._path(decision, 1.0, None)
+
+    def _path(self, decision, k: float, base_rate) -> None:
+        from hexopt.levelling.serial_path import body_path
+
+        ses, res = self.session, decision.result
+        poses = body_path(ses.model, ses.ledger.q, res.body_rotation, res.body_position, upto=k,
+                          joints_end=decision.joints if k == 1.0 else None, check=self._check)
+        ses.commander.command_path(poses, base_rate=base_rate)
+
+    def _check(self, q) -> None:
+        """The servo map's joint and pulse limits of one pose (ServoLimitError)."""
+        names = self.session.model.joint_names
+        self.session.servo_map.check(joints={j: q[:, k] for k, j in enumerate(names)})
+
+    def missing(self, before, up_before, up_after) -> np.ndarray:
+        """No per-joint evidence yet (the probes are the rod-linkage knees'): zeros."""
+        return np.zeros(len(self.session.model.leg_names))
+
+    def probe(self, suspicion, decision, up_body) -> tuple[list, str]:
+        return [], self.NO_PROBES
+
+    def standing(self, up):
+        """Not computed for 3-DOF legs yet: (None, None, None)."""
+        return None, None, None
+
+
+def leg_moves(session):
+    """The session's leg-kind moves: :class:`SerialMoves` for ``serial-3dof`` legs, else
+    :class:`RodLinkageMoves`."""
+    kind = getattr(session.model, "leg_kind", None)
+    return SerialMoves(session) if kind == SERIAL_3DOF else RodLinkageMoves(session)
+
