@@ -18,6 +18,8 @@ C_DIR = Path(__file__).resolve().parent / "c"
 WRAPPER_C = C_DIR / "hexopt_level.c"
 WRAPPER_H = C_DIR / "hexopt_level.h"
 PROGRAM_C = C_DIR / "levelling_cli.c"
+#: Headers both kinds of build include: calling generated functions by name, timing calls.
+COMMON_H = (C_DIR / "hexopt_gen.h", C_DIR / "cli_bench.h")
 #: DAQP, the QP solver the 3-DOF build's generated SQP calls (third_party/daqp/README.md).
 DAQP_DIR = C_DIR / "third_party" / "daqp"
 DAQP_INCLUDE = (DAQP_DIR / "include", DAQP_DIR / "include" / "daqp")
@@ -41,7 +43,7 @@ class CSources:
 
     @property
     def files(self) -> tuple[Path, ...]:
-        return (self.wrapper_c, self.wrapper_h, self.program_c, *self.library_c)
+        return (self.wrapper_c, self.wrapper_h, self.program_c, *COMMON_H, *self.library_c)
 
 
 LEVELLING = CSources(abi.GENERATED_BASENAME, WRAPPER_C, WRAPPER_H, PROGRAM_C, abi.LIBRARY_NAME, abi.PROGRAM_NAME)

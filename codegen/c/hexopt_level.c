@@ -28,32 +28,12 @@
  * The bounds and tolerances are constants of the model: evaluated once, with the layout.
  */
 #include <math.h>
-#include <stdint.h>
 #include <string.h>
 
 #include "levelling_gen.h"
+#include "hexopt_gen.h"
 #include "hexopt_level.h"
 
-typedef int (*gen_eval)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);
-typedef int (*gen_work)(casadi_int *, casadi_int *, casadi_int *, casadi_int *);
-typedef const casadi_int *(*gen_sparsity)(casadi_int);
-typedef const char *(*gen_name)(casadi_int);
-typedef casadi_int (*gen_count)(void);
-typedef int (*gen_checkout)(void);
-typedef void (*gen_release)(int);
-
-struct gen {
-  gen_eval eval;
-  gen_work work;
-  gen_count n_in, n_out;
-  gen_name name_in, name_out;
-  gen_sparsity sp_in, sp_out;
-  gen_checkout checkout;
-  gen_release release;
-};
-
-#define GEN(f) { f, f##_work, f##_n_in, f##_n_out, f##_name_in, f##_name_out, \
-                 f##_sparsity_in, f##_sparsity_out, f##_checkout, f##_release }
 enum { G_SOLVER, G_WARM, G_COLD, G_BOUNDS, G_KKT, G_TOL, G_SETUP, G_RESULT, G_SAG, N_GEN };
 static const struct gen GENS[N_GEN] = {
   GEN(levelling_solver), GEN(levelling_warm_start), GEN(levelling_cold_start),
@@ -71,20 +51,9 @@ enum { A_KNEES0 = 0, A_KNEES1 = 6, A_HIPS = 12, A_UP = 18, A_SAG = 21, A_AIMED =
 #define N_RES_GEN 11     /* knees (6), achieved_normal (3), residual_tilt, reachable */
 /* levelling_tolerances' outputs */
 enum { T_TOL_PR, T_TOL_DU, T_ACC_PR, T_ACC_DU, T_ACC_COMP, N_TOL };
-#define MAX_IO 16 /* more inputs or outputs than any of the generated functions has */
 #define MAX_CONST 128 /* room for the constant functions' outputs and work */
-#define ALIGN 16
 
-/* One use of a generated function: which inputs and outputs, by name (resolved to indices
- * once, in get_layout). Unnamed inputs get NULL (CasADi's defaults), unnamed outputs are not
- * computed. */
-struct binding {
-  int g;
-  int n_in;
-  const char *in[MAX_IO];
-  int n_out;
-  const char *out[MAX_IO];
-};
+/* The uses of the generated functions (resolved to indices once, in get_layout). */
 enum { B_BOUNDS, B_TOL, B_WARM, B_COLD, B_SOLVER, B_KKT, B_SETUP, B_RESULT, B_SAG, N_BIND };
 static const struct binding BINDINGS[N_BIND] = {
   {G_BOUNDS, 0, {0}, 4, {"lbx", "ubx", "lbg", "ubg"}},
@@ -100,42 +69,18 @@ static const struct binding BINDINGS[N_BIND] = {
 
 struct layout {
   int ok;
-  casadi_int in_idx[N_BIND][MAX_IO], out_idx[N_BIND][MAX_IO];
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
+  struct binding_idx idx[N_BIND];
+  struct gen_sizes sz;
   casadi_int n_p, n_x, n_g;
   casadi_int vec_len[N_VEC];
-  size_t off_arg, off_res, off_iw, off_w, off_vec[N_VEC], total;
+  struct gen_place place;
   /* constants: lbx, ubx [n_x], lbg, ubg [n_g], tolerances [N_TOL] */
   casadi_real cst[MAX_CONST];
   const casadi_real *lbx, *ubx, *lbg, *ubg, *tol;
 };
 
-static casadi_int nnz(const casadi_int *sp) {
-  if (!sp) return -1;
-  if (sp[1] > 0 && sp[2] == 1) return sp[0] * sp[1]; /* compact dense pattern */
-  return sp[2 + sp[1]];
-}
-
-static casadi_int find(gen_count n, gen_name name, const char *what) {
-  casadi_int i, k = n();
-  for (i = 0; i < k; ++i) {
-    const char *s = name(i);
-    if (s && strcmp(s, what) == 0) return i;
-  }
-  return -1;
-}
-
-static casadi_int nnz_in(int g, const char *what) {
-  casadi_int i = find(GENS[g].n_in, GENS[g].name_in, what);
-  return i < 0 ? -1 : nnz(GENS[g].sp_in(i));
-}
-
-static casadi_int nnz_out(int g, const char *what) {
-  casadi_int i = find(GENS[g].n_out, GENS[g].name_out, what);
-  return i < 0 ? -1 : nnz(GENS[g].sp_out(i));
-}
-
-static size_t align_up(size_t n) { return (n + ALIGN - 1) / ALIGN * ALIGN; }
+static casadi_int nnz_in(int g, const char *what) { return gen_nnz_in(&GENS[g], what); }
+static casadi_int nnz_out(int g, const char *what) { return gen_nnz_out(&GENS[g], what); }
 
 /* Every vector passed between the functions agrees with the solver's sizes and with the
  * layout macros of hexopt_level.h. */
@@ -171,16 +116,16 @@ static int sizes_agree(const struct layout *L) {
 }
 
 /* Evaluate a constant function (no inputs) with small local buffers. */
-static int eval_constant(int b, casadi_int idx_out[], casadi_real *const *out) {
+static int eval_constant(int b, const struct binding_idx *I, casadi_real *const *out) {
   const struct gen *G = &GENS[BINDINGS[b].g];
-  const casadi_real *arg[MAX_IO];
-  casadi_real *res[MAX_IO], w[MAX_CONST];
+  const casadi_real *arg[GEN_MAX_IO];
+  casadi_real *res[GEN_MAX_IO], w[MAX_CONST];
   casadi_int iw[MAX_CONST], a, r, niw, nw, i;
   int k, mem, ret;
-  if (G->work(&a, &r, &niw, &nw) || a > MAX_IO || r > MAX_IO || niw > MAX_CONST || nw > MAX_CONST)
+  if (G->work(&a, &r, &niw, &nw) || a > GEN_MAX_IO || r > GEN_MAX_IO || niw > MAX_CONST || nw > MAX_CONST)
     return 1;
-  for (i = 0; i < MAX_IO; ++i) { arg[i] = 0; res[i] = 0; }
-  for (k = 0; k < BINDINGS[b].n_out; ++k) res[idx_out[k]] = out[k];
+  for (i = 0; i < GEN_MAX_IO; ++i) { arg[i] = 0; res[i] = 0; }
+  for (k = 0; k < BINDINGS[b].n_out; ++k) res[I->out[k]] = out[k];
   mem = G->checkout();
   if (mem < 0) return 1;
   ret = G->eval(arg, res, iw, w, mem);
@@ -196,41 +141,22 @@ static int load_constants(struct layout *L) {
   L->tol = L->ubg + L->n_g;
   bounds[0] = c; bounds[1] = c + L->n_x; bounds[2] = c + 2 * L->n_x; bounds[3] = bounds[2] + L->n_g;
   for (k = 0; k < N_TOL; ++k) tol[k] = c + 2 * L->n_x + 2 * L->n_g + k;
-  if (eval_constant(B_BOUNDS, L->out_idx[B_BOUNDS], bounds)) return 0;
-  if (eval_constant(B_TOL, L->out_idx[B_TOL], tol)) return 0;
+  if (eval_constant(B_BOUNDS, &L->idx[B_BOUNDS], bounds)) return 0;
+  if (eval_constant(B_TOL, &L->idx[B_TOL], tol)) return 0;
   return 1;
 }
 
 /* Sizes from the generated code, checked for consistency, and the constants; computed once. */
 static const struct layout *get_layout(void) {
   static struct layout L;
-  casadi_int a, r, iw, w;
-  int g, b, k;
-  size_t off;
   if (L.ok) return &L;
   memset(&L, 0, sizeof L);
-  for (g = 0; g < N_GEN; ++g) {
-    if (GENS[g].work(&a, &r, &iw, &w)) return 0;
-    if (GENS[g].n_in() > MAX_IO || GENS[g].n_out() > MAX_IO) return 0;
-    if (a < GENS[g].n_in()) a = GENS[g].n_in();
-    if (r < GENS[g].n_out()) r = GENS[g].n_out();
-    if (a > L.sz_arg) L.sz_arg = a;
-    if (r > L.sz_res) L.sz_res = r;
-    if (iw > L.sz_iw) L.sz_iw = iw;
-    if (w > L.sz_w) L.sz_w = w;
-  }
+  if (!gen_work_sizes(GENS, N_GEN, &L.sz)) return 0;
   L.n_p = nnz_in(G_SOLVER, "p");
   L.n_x = nnz_in(G_SOLVER, "x0");
   L.n_g = nnz_in(G_SOLVER, "lbg");
   if (!sizes_agree(&L)) return 0;
-  for (b = 0; b < N_BIND; ++b) {
-    const struct binding *B = &BINDINGS[b];
-    const struct gen *G = &GENS[B->g];
-    for (k = 0; k < B->n_in; ++k)
-      if ((L.in_idx[b][k] = find(G->n_in, G->name_in, B->in[k])) < 0) return 0;
-    for (k = 0; k < B->n_out; ++k)
-      if ((L.out_idx[b][k] = find(G->n_out, G->name_out, B->out[k])) < 0) return 0;
-  }
+  if (!gen_resolve(GENS, BINDINGS, N_BIND, L.idx)) return 0;
   if (!load_constants(&L)) return 0;
   L.vec_len[V_IN] = HEXOPT_N_IN;
   L.vec_len[V_P] = L.n_p;
@@ -240,54 +166,21 @@ static const struct layout *get_layout(void) {
   L.vec_len[V_KKT] = 3;
   L.vec_len[V_RES] = N_RES_GEN;
   L.vec_len[V_AIM] = N_AIM;
-  off = 0;
-  L.off_arg = off; off = align_up(off + (size_t)L.sz_arg * sizeof(const casadi_real *));
-  L.off_res = off; off = align_up(off + (size_t)L.sz_res * sizeof(casadi_real *));
-  L.off_iw = off; off = align_up(off + (size_t)L.sz_iw * sizeof(casadi_int));
-  L.off_w = off; off = align_up(off + (size_t)L.sz_w * sizeof(casadi_real));
-  for (k = 0; k < N_VEC; ++k) {
-    L.off_vec[k] = off;
-    off = align_up(off + (size_t)(L.vec_len[k] > 0 ? L.vec_len[k] : 1) * sizeof(casadi_real));
-  }
-  L.total = off + ALIGN; /* room to align the caller's pointer */
+  if (!gen_place_work(&L.sz, L.vec_len, N_VEC, &L.place)) return 0;
   L.ok = 1;
   return &L;
 }
 
-struct ws {
-  const casadi_real **arg;
-  casadi_real **res;
-  casadi_int *iw;
-  casadi_real *w;
-  casadi_real *v[N_VEC];
-};
-
-static void carve(const struct layout *L, void *work, struct ws *W) {
-  char *base = (char *)(((uintptr_t)work + ALIGN - 1) / ALIGN * ALIGN);
-  int k;
-  W->arg = (const casadi_real **)(void *)(base + L->off_arg);
-  W->res = (casadi_real **)(void *)(base + L->off_res);
-  W->iw = (casadi_int *)(void *)(base + L->off_iw);
-  W->w = (casadi_real *)(void *)(base + L->off_w);
-  for (k = 0; k < N_VEC; ++k) W->v[k] = (casadi_real *)(void *)(base + L->off_vec[k]);
+static void carve(const struct layout *L, void *work, struct gen_ws *W) {
+  gen_carve(&L->place, N_VEC, work, W);
 }
 
 /* Evaluate binding b: in[k] feeds the binding's k-th named input, out[k] receives its k-th
  * named output. */
-static int call(const struct layout *L, int b, struct ws *W, const casadi_real *const *in,
+static int call(const struct layout *L, int b, struct gen_ws *W, const casadi_real *const *in,
                 casadi_real *const *out) {
-  const struct binding *B = &BINDINGS[b];
-  const struct gen *G = &GENS[B->g];
-  casadi_int i, n_in = G->n_in(), n_out = G->n_out();
-  int k, mem, ret;
-  for (i = 0; i < n_in; ++i) W->arg[i] = 0;
-  for (i = 0; i < n_out; ++i) W->res[i] = 0;
-  for (k = 0; k < B->n_in; ++k) W->arg[L->in_idx[b][k]] = in[k];
-  for (k = 0; k < B->n_out; ++k) W->res[L->out_idx[b][k]] = out[k];
-  mem = G->checkout();
-  if (mem < 0) return HEXOPT_ERR_MEM;
-  ret = G->eval(W->arg, W->res, W->iw, W->w, mem);
-  G->release(mem);
+  int ret = gen_call(&GENS[BINDINGS[b].g], &BINDINGS[b], &L->idx[b], W->arg, W->res, W->iw, W->w, in, out);
+  if (ret == GEN_ERR_MEM) return HEXOPT_ERR_MEM;
   return ret ? HEXOPT_ERR_SOLVER : HEXOPT_OK;
 }
 
@@ -303,7 +196,7 @@ int hexopt_sizes(int *n_p, int *n_x, int *n_info, int *n_result) {
 
 size_t hexopt_work_bytes(void) {
   const struct layout *L = get_layout();
-  return L ? L->total : 0;
+  return L ? L->place.total : 0;
 }
 
 int hexopt_real_size(void) { return (int)sizeof(casadi_real); }
@@ -348,7 +241,7 @@ struct nlp_out {
 };
 
 /* The SQP from one start on the parameters in W->v[V_P]. */
-static int solve_nlp(const struct layout *L, struct ws *W, int warm, struct nlp_out *o) {
+static int solve_nlp(const struct layout *L, struct gen_ws *W, int warm, struct nlp_out *o) {
   casadi_real *x0 = W->v[V_X0], *x = W->v[V_X], *g = W->v[V_G], *lx = W->v[V_LAMX];
   casadi_real *lg = W->v[V_LAMG], *kkt = W->v[V_KKT];
   const casadi_real *t = L->tol;
@@ -397,12 +290,12 @@ static void write_info(double *info, const struct nlp_out *o) {
 int hexopt_level(const double *p, double *x_out, int warm, double *info, void *work,
                  size_t work_bytes) {
   const struct layout *L = get_layout();
-  struct ws W;
+  struct gen_ws W;
   struct nlp_out o;
   casadi_int i;
   int ret;
 
-  if (!L || !p || !x_out || !work || work_bytes < L->total) return HEXOPT_ERR_ARG;
+  if (!L || !p || !x_out || !work || work_bytes < L->place.total) return HEXOPT_ERR_ARG;
   carve(L, work, &W);
   for (i = 0; i < L->n_p; ++i) W.v[V_P][i] = (casadi_real)p[i];
   ret = solve_nlp(L, &W, warm, &o);
@@ -413,11 +306,11 @@ int hexopt_level(const double *p, double *x_out, int warm, double *info, void *w
 
 int hexopt_warm_start(const double *p, double *x_out, void *work, size_t work_bytes) {
   const struct layout *L = get_layout();
-  struct ws W;
+  struct gen_ws W;
   casadi_int i;
   int ret;
 
-  if (!L || !p || !x_out || !work || work_bytes < L->total) return HEXOPT_ERR_ARG;
+  if (!L || !p || !x_out || !work || work_bytes < L->place.total) return HEXOPT_ERR_ARG;
   carve(L, work, &W);
   for (i = 0; i < L->n_p; ++i) W.v[V_P][i] = (casadi_real)p[i];
   {
@@ -432,12 +325,12 @@ int hexopt_warm_start(const double *p, double *x_out, void *work, size_t work_by
 int hexopt_solve(const double *knees, const double *hips, const double *up, int warm,
                  double *result, double *info, void *work, size_t work_bytes) {
   const struct layout *L = get_layout();
-  struct ws W;
+  struct gen_ws W;
   struct nlp_out o;
   casadi_real *in, *aux, *res, *p;
   int ret, k;
 
-  if (!L || !knees || !hips || !up || !result || !work || work_bytes < L->total)
+  if (!L || !knees || !hips || !up || !result || !work || work_bytes < L->place.total)
     return HEXOPT_ERR_ARG;
   carve(L, work, &W);
   for (k = 0; k < HEXOPT_N_RESULT; ++k) result[k] = NAN; /* until there is a result */
@@ -485,7 +378,7 @@ int hexopt_solve(const double *knees, const double *hips, const double *up, int 
 /* One pass of the sag aim: the aimed up for solution knees1 (written into V_AIM), from the
  * pose, up and sag already there. Returns a HEXOPT_* code. */
 static int aim_pass(const struct layout *L, void *work, const double *knees1, double aimed[3]) {
-  struct ws W;
+  struct gen_ws W;
   casadi_real *a;
   int k, ret;
   carve(L, work, &W);
@@ -503,7 +396,7 @@ static int aim_pass(const struct layout *L, void *work, const double *knees1, do
 /* The sag aim's fixed inputs (pose, unit up, sag) into V_AIM; unit up also into up_unit. */
 static void aim_inputs(const struct layout *L, void *work, const double *knees, const double *hips,
                        const double *up, const double *sag, double up_unit[3]) {
-  struct ws W;
+  struct gen_ws W;
   casadi_real *a;
   double n = sqrt(up[0] * up[0] + up[1] * up[1] + up[2] * up[2]);
   int k;

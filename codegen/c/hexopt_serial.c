@@ -1,8 +1,9 @@
 /* hexopt_serial.c - the 3-DOF level phase around the CasADi-generated functions.
  *
- * Hand-written (never generated); see hexopt_serial.h for the interface. The generated file
- * serial_gen.c provides six functions (names in hexopt/compiled/serial_abi.py):
- *   serial_solver       sqpmethod + qrqp over x_r = (t, s), the level phase with the joints
+ * Hand-written (never generated); see hexopt_serial.h for the interface, hexopt_gen.h for how
+ * the generated functions are called. The generated file serial_gen.c provides six functions
+ * (names in hexopt/compiled/serial_abi.py):
+ *   serial_solver       sqpmethod + DAQP over x_r = (t, s), the level phase with the joints
  *                       eliminated: (x0, p, lbx, ubx, lbg, ubg, ...) -> (x, f, g, lam_x, lam_g, ...)
  *   serial_closed_form  p -> (x0, violation), x0 the full decision vector
  *   serial_bounds       -> (lbx, ubx, lbg, ubg)        serial_tolerances -> (feasible_tol, acc_*)
@@ -16,56 +17,29 @@
  * acceptance tolerances (the constraints as tight as solve_serial accepts them).
  */
 #include <math.h>
-#include <stdint.h>
 #include <string.h>
 
 #include "serial_gen.h"
+#include "hexopt_gen.h"
 #include "hexopt_serial.h"
 
-typedef int (*gen_eval)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);
-typedef int (*gen_work)(casadi_int *, casadi_int *, casadi_int *, casadi_int *);
-typedef const casadi_int *(*gen_sparsity)(casadi_int);
-typedef const char *(*gen_name)(casadi_int);
-typedef casadi_int (*gen_count)(void);
-typedef int (*gen_checkout)(void);
-typedef void (*gen_release)(int);
-
-struct gen {
-  gen_eval eval;
-  gen_work work;
-  gen_count n_in, n_out;
-  gen_name name_in, name_out;
-  gen_sparsity sp_in, sp_out;
-  gen_checkout checkout;
-  gen_release release;
-};
-
-#define GEN(f) { f, f##_work, f##_n_in, f##_n_out, f##_name_in, f##_name_out, \
-                 f##_sparsity_in, f##_sparsity_out, f##_checkout, f##_release }
 enum { G_SOLVER, G_CF, G_BOUNDS, G_KKT, G_TOL, G_EXPAND, N_GEN };
 static const struct gen GENS[N_GEN] = {
   GEN(serial_solver), GEN(serial_closed_form), GEN(serial_bounds), GEN(serial_kkt),
   GEN(serial_tolerances), GEN(serial_expand),
 };
 
-#define MAX_IO 16
 #define N_TOL 4   /* feasible_tol, acc_pr, acc_du, acc_comp */
 #define MAX_NG 256
-#define ALIGN 16
 
-/* One use of a generated function, its inputs and outputs by name. */
-struct binding {
-  int g, n_in, n_out;
-  const char *in[MAX_IO], *out[MAX_IO];
-};
 enum { B_BOUNDS, B_TOL, B_CF, B_SOLVER, B_KKT, B_EXPAND, N_BIND };
 static const struct binding BINDINGS[N_BIND] = {
-  {G_BOUNDS, 0, 4, {0}, {"lbx", "ubx", "lbg", "ubg"}},
-  {G_TOL, 0, N_TOL, {0}, {"feasible_tol", "acc_pr", "acc_du", "acc_comp"}},
-  {G_CF, 1, 2, {"p"}, {"x0", "violation"}},
-  {G_SOLVER, 6, 4, {"x0", "p", "lbx", "ubx", "lbg", "ubg"}, {"x", "g", "lam_x", "lam_g"}},
-  {G_KKT, 4, 3, {"x", "p", "lam_x", "lam_g"}, {"pr_inf", "du_inf", "comp_inf"}},
-  {G_EXPAND, 2, 1, {"x", "p"}, {"x_full"}},
+  {G_BOUNDS, 0, {0}, 4, {"lbx", "ubx", "lbg", "ubg"}},
+  {G_TOL, 0, {0}, N_TOL, {"feasible_tol", "acc_pr", "acc_du", "acc_comp"}},
+  {G_CF, 1, {"p"}, 2, {"x0", "violation"}},
+  {G_SOLVER, 6, {"x0", "p", "lbx", "ubx", "lbg", "ubg"}, 4, {"x", "g", "lam_x", "lam_g"}},
+  {G_KKT, 4, {"x", "p", "lam_x", "lam_g"}, 3, {"pr_inf", "du_inf", "comp_inf"}},
+  {G_EXPAND, 2, {"x", "p"}, 1, {"x_full"}},
 };
 
 /* The vectors kept in the workspace: full decision vectors (X0: the closed form, X: the
@@ -75,45 +49,15 @@ enum { V_P, V_X0, V_X, V_XR0, V_XR, V_G, V_LAMX, V_LAMG, V_SCALAR, N_VEC };
 
 struct layout {
   int ok;
-  casadi_int in_idx[N_BIND][MAX_IO], out_idx[N_BIND][MAX_IO];
-  casadi_int sz_arg, sz_res, sz_iw, sz_w, n_p, n_x, n_r, n_g;
-  size_t off_arg, off_res, off_iw, off_w, off_vec[N_VEC], total;
+  struct binding_idx idx[N_BIND];
+  struct gen_sizes sz;
+  casadi_int n_p, n_x, n_r, n_g;
+  struct gen_place place;
   casadi_real lbx[HEXOPT_SERIAL_N_XR], ubx[HEXOPT_SERIAL_N_XR], lbg[MAX_NG], ubg[MAX_NG], tol[N_TOL];
 };
 
-struct ws {
-  const casadi_real **arg;
-  casadi_real **res;
-  casadi_int *iw;
-  casadi_real *w, *v[N_VEC];
-};
-
-static casadi_int nnz(const casadi_int *sp) {
-  if (!sp) return -1;
-  if (sp[1] > 0 && sp[2] == 1) return sp[0] * sp[1]; /* compact dense pattern */
-  return sp[2 + sp[1]];
-}
-
-static casadi_int find(gen_count n, gen_name name, const char *what) {
-  casadi_int i, k = n();
-  for (i = 0; i < k; ++i) {
-    const char *s = name(i);
-    if (s && strcmp(s, what) == 0) return i;
-  }
-  return -1;
-}
-
-static casadi_int nnz_in(int g, const char *what) {
-  casadi_int i = find(GENS[g].n_in, GENS[g].name_in, what);
-  return i < 0 ? -1 : nnz(GENS[g].sp_in(i));
-}
-
-static casadi_int nnz_out(int g, const char *what) {
-  casadi_int i = find(GENS[g].n_out, GENS[g].name_out, what);
-  return i < 0 ? -1 : nnz(GENS[g].sp_out(i));
-}
-
-static size_t align_up(size_t n) { return (n + ALIGN - 1) / ALIGN * ALIGN; }
+static casadi_int nnz_in(int g, const char *what) { return gen_nnz_in(&GENS[g], what); }
+static casadi_int nnz_out(int g, const char *what) { return gen_nnz_out(&GENS[g], what); }
 
 static int sizes_agree(const struct layout *L) {
   casadi_int nx = L->n_x, nr = L->n_r, np = L->n_p, ng = L->n_g;
@@ -137,76 +81,36 @@ static int sizes_agree(const struct layout *L) {
     && nnz_out(G_EXPAND, "x_full") == nx;
 }
 
-static void carve(const struct layout *L, void *work, struct ws *W) {
-  char *base = (char *)(((uintptr_t)work + ALIGN - 1) / ALIGN * ALIGN);
-  int k;
-  W->arg = (const casadi_real **)(void *)(base + L->off_arg);
-  W->res = (casadi_real **)(void *)(base + L->off_res);
-  W->iw = (casadi_int *)(void *)(base + L->off_iw);
-  W->w = (casadi_real *)(void *)(base + L->off_w);
-  for (k = 0; k < N_VEC; ++k) W->v[k] = (casadi_real *)(void *)(base + L->off_vec[k]);
+static void carve(const struct layout *L, void *work, struct gen_ws *W) {
+  gen_carve(&L->place, N_VEC, work, W);
 }
 
-/* Evaluate binding b: in[k] feeds its k-th named input, out[k] receives its k-th named output;
- * the other inputs are NULL (CasADi's defaults), the other outputs are not computed. */
-static int call(const struct layout *L, int b, struct ws *W, const casadi_real *const *in,
+/* Evaluate binding b (gen_call) in workspace W. */
+static int call(const struct layout *L, int b, struct gen_ws *W, const casadi_real *const *in,
                 casadi_real *const *out) {
-  const struct binding *B = &BINDINGS[b];
-  const struct gen *G = &GENS[B->g];
-  casadi_int i, n_in = G->n_in(), n_out = G->n_out();
-  int k, mem, ret;
-  for (i = 0; i < n_in; ++i) W->arg[i] = 0;
-  for (i = 0; i < n_out; ++i) W->res[i] = 0;
-  for (k = 0; k < B->n_in; ++k) W->arg[L->in_idx[b][k]] = in[k];
-  for (k = 0; k < B->n_out; ++k) W->res[L->out_idx[b][k]] = out[k];
-  mem = G->checkout();
-  if (mem < 0) return HEXOPT_SERIAL_ERR_MEM;
-  ret = G->eval(W->arg, W->res, W->iw, W->w, mem);
-  G->release(mem);
+  int ret = gen_call(&GENS[BINDINGS[b].g], &BINDINGS[b], &L->idx[b], W->arg, W->res, W->iw, W->w, in, out);
+  if (ret == GEN_ERR_MEM) return HEXOPT_SERIAL_ERR_MEM;
   return ret ? HEXOPT_SERIAL_ERR_SOLVER : HEXOPT_SERIAL_OK;
 }
 
-static int resolve(struct layout *L) {
-  int b, k;
-  for (b = 0; b < N_BIND; ++b) {
-    const struct binding *B = &BINDINGS[b];
-    const struct gen *G = &GENS[B->g];
-    for (k = 0; k < B->n_in; ++k)
-      if ((L->in_idx[b][k] = find(G->n_in, G->name_in, B->in[k])) < 0) return 0;
-    for (k = 0; k < B->n_out; ++k)
-      if ((L->out_idx[b][k] = find(G->n_out, G->name_out, B->out[k])) < 0) return 0;
-  }
-  return 1;
-}
-
-static void place(struct layout *L) {
+static int place(struct layout *L) {
   casadi_int len[N_VEC];
-  size_t off = 0;
-  int k;
   len[V_P] = L->n_p;
   len[V_X0] = len[V_X] = L->n_x;
   len[V_XR0] = len[V_XR] = len[V_LAMX] = L->n_r;
   len[V_G] = len[V_LAMG] = L->n_g;
   len[V_SCALAR] = N_SCALAR;
-  L->off_arg = off; off = align_up(off + (size_t)L->sz_arg * sizeof(const casadi_real *));
-  L->off_res = off; off = align_up(off + (size_t)L->sz_res * sizeof(casadi_real *));
-  L->off_iw = off; off = align_up(off + (size_t)L->sz_iw * sizeof(casadi_int));
-  L->off_w = off; off = align_up(off + (size_t)L->sz_w * sizeof(casadi_real));
-  for (k = 0; k < N_VEC; ++k) {
-    L->off_vec[k] = off;
-    off = align_up(off + (size_t)len[k] * sizeof(casadi_real));
-  }
-  L->total = off + ALIGN; /* room to align the caller's pointer */
+  return gen_place_work(&L->sz, len, N_VEC, &L->place);
 }
 
 /* The constant functions' outputs (bounds, tolerances), evaluated once in a stack workspace
  * (they need no work arrays beyond the argument and result pointers). */
 static int load_constants(struct layout *L) {
-  const casadi_real *arg[MAX_IO];
-  casadi_real *res[MAX_IO];
+  const casadi_real *arg[GEN_MAX_IO];
+  casadi_real *res[GEN_MAX_IO];
   casadi_real *bounds[] = {L->lbx, L->ubx, L->lbg, L->ubg};
   casadi_real *tol[] = {L->tol, L->tol + 1, L->tol + 2, L->tol + 3};
-  struct ws W;
+  struct gen_ws W;
   memset(&W, 0, sizeof W);
   W.arg = arg;
   W.res = res;
@@ -216,27 +120,20 @@ static int load_constants(struct layout *L) {
 
 static const struct layout *get_layout(void) {
   static struct layout L;
+  static const int constants[] = {G_BOUNDS, G_TOL}; /* evaluated on the stack: no work arrays */
   casadi_int a, r, iw, w;
-  int g;
+  int k;
   if (L.ok) return &L;
   memset(&L, 0, sizeof L);
-  for (g = 0; g < N_GEN; ++g) {
-    if (GENS[g].work(&a, &r, &iw, &w)) return 0;
-    if (GENS[g].n_in() > MAX_IO || GENS[g].n_out() > MAX_IO) return 0;
-    if (a < GENS[g].n_in()) a = GENS[g].n_in();
-    if (r < GENS[g].n_out()) r = GENS[g].n_out();
-    if ((g == G_BOUNDS || g == G_TOL) && (iw > 0 || w > 0)) return 0;
-    if (a > L.sz_arg) L.sz_arg = a;
-    if (r > L.sz_res) L.sz_res = r;
-    if (iw > L.sz_iw) L.sz_iw = iw;
-    if (w > L.sz_w) L.sz_w = w;
-  }
+  if (!gen_work_sizes(GENS, N_GEN, &L.sz)) return 0;
+  for (k = 0; k < 2; ++k)
+    if (GENS[constants[k]].work(&a, &r, &iw, &w) || iw > 0 || w > 0) return 0;
   L.n_p = nnz_in(G_SOLVER, "p");
   L.n_x = nnz_out(G_CF, "x0");
   L.n_r = nnz_in(G_SOLVER, "x0");
   L.n_g = nnz_in(G_SOLVER, "lbg");
-  if (!sizes_agree(&L) || !resolve(&L) || !load_constants(&L)) return 0;
-  place(&L);
+  if (!sizes_agree(&L) || !gen_resolve(GENS, BINDINGS, N_BIND, L.idx) || !load_constants(&L)) return 0;
+  if (!place(&L)) return 0;
   L.ok = 1;
   return &L;
 }
@@ -253,7 +150,7 @@ int hexopt_serial_sizes(int *n_p, int *n_x, int *n_g, int *n_info) {
 
 size_t hexopt_serial_work_bytes(void) {
   const struct layout *L = get_layout();
-  return L ? L->total : 0;
+  return L ? L->place.total : 0;
 }
 
 const char *hexopt_serial_status_name(int status) {
@@ -276,7 +173,7 @@ static int all_finite(const casadi_real *v, casadi_int n) {
 }
 
 /* The closed form on W->v[V_P] into W->v[V_X0], its violation into W->v[V_SCALAR][0]. */
-static int closed_form(const struct layout *L, struct ws *W) {
+static int closed_form(const struct layout *L, struct gen_ws *W) {
   const casadi_real *in[] = {W->v[V_P]};
   casadi_real *out[] = {W->v[V_X0], W->v[V_SCALAR]};
   int ret = call(L, B_CF, W, in, out);
@@ -288,7 +185,7 @@ static int closed_form(const struct layout *L, struct ws *W) {
 }
 
 /* The reduced warm start (the closed form's t and s, clipped into the bounds). */
-static void reduce_start(const struct layout *L, struct ws *W) {
+static void reduce_start(const struct layout *L, struct gen_ws *W) {
   const casadi_real *x0 = W->v[V_X0];
   casadi_real *xr0 = W->v[V_XR0];
   casadi_int i;
@@ -298,7 +195,7 @@ static void reduce_start(const struct layout *L, struct ws *W) {
 }
 
 /* The SQP from the closed form, the KKT check of its answer, its full decision vector. */
-static int level(const struct layout *L, struct ws *W) {
+static int level(const struct layout *L, struct gen_ws *W) {
   casadi_real *xr = W->v[V_XR], *kkt = W->v[V_SCALAR] + 1;
   int ret;
   reduce_start(L, W);
@@ -325,19 +222,19 @@ static int level(const struct layout *L, struct ws *W) {
   return HEXOPT_SERIAL_ERR_KKT;
 }
 
-static void load_p(const struct layout *L, struct ws *W, const double *p) {
+static void load_p(const struct layout *L, struct gen_ws *W, const double *p) {
   casadi_int i;
   for (i = 0; i < L->n_p; ++i) W->v[V_P][i] = (casadi_real)p[i];
 }
 
 int hexopt_serial_level(const double *p, double *x_out, double *info, void *work, size_t work_bytes) {
   const struct layout *L = get_layout();
-  struct ws W;
+  struct gen_ws W;
   const casadi_real *x;
   casadi_int i;
   int ret, k;
 
-  if (!L || !p || !x_out || !work || work_bytes < L->total) return HEXOPT_SERIAL_ERR_ARG;
+  if (!L || !p || !x_out || !work || work_bytes < L->place.total) return HEXOPT_SERIAL_ERR_ARG;
   carve(L, work, &W);
   load_p(L, &W, p);
   W.v[V_P][HEXOPT_SERIAL_P_TILT_WEIGHT] = 0;   /* the level phase: w fixed, */
@@ -361,11 +258,11 @@ int hexopt_serial_level(const double *p, double *x_out, double *info, void *work
 int hexopt_serial_closed_form(const double *p, double *x_out, double *violation, void *work,
                               size_t work_bytes) {
   const struct layout *L = get_layout();
-  struct ws W;
+  struct gen_ws W;
   casadi_int i;
   int ret;
 
-  if (!L || !p || !x_out || !work || work_bytes < L->total) return HEXOPT_SERIAL_ERR_ARG;
+  if (!L || !p || !x_out || !work || work_bytes < L->place.total) return HEXOPT_SERIAL_ERR_ARG;
   carve(L, work, &W);
   load_p(L, &W, p);
   ret = closed_form(L, &W);

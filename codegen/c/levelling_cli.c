@@ -31,51 +31,10 @@
 #include <time.h>
 
 #include "hexopt_level.h"
+#include "cli_bench.h"
 
 enum mode { M_NLP, M_SOLVE, M_CLOSED_FORM };
 static const char *MODE_NAMES[] = {"nlp", "solve", "closed_form"};
-
-static double now_s(void) {
-  struct timespec t;
-  clock_gettime(CLOCK_MONOTONIC, &t);
-  return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
-}
-
-static int cmp_double(const void *a, const void *b) {
-  double x = *(const double *)a, y = *(const double *)b;
-  return (x > y) - (x < y);
-}
-
-/* Quantile q in [0, 1] of sorted v[n], linear interpolation. */
-static double quantile(const double *v, size_t n, double q) {
-  double pos = q * (double)(n - 1);
-  size_t i = (size_t)pos;
-  double f = pos - (double)i;
-  return i + 1 < n ? v[i] * (1 - f) + v[i + 1] * f : v[n - 1];
-}
-
-static double *read_problems(FILE *in, int per, size_t *n_cases) {
-  size_t cap = 1024, n = 0;
-  double *v = malloc(cap * sizeof *v), x;
-  if (!v) return 0;
-  while (fscanf(in, "%lf", &x) == 1) {
-    if (n == cap) {
-      double *w = realloc(v, 2 * cap * sizeof *v);
-      if (!w) { free(v); return 0; }
-      v = w;
-      cap *= 2;
-    }
-    v[n++] = x;
-  }
-  if (!feof(in) || n % (size_t)per) {
-    fprintf(stderr, "levelling_cli: expected numbers only, %d per problem; read %zu numbers%s\n",
-            per, n, feof(in) ? "" : " before a non-number");
-    free(v);
-    return 0;
-  }
-  *n_cases = n / (size_t)per;
-  return v;
-}
 
 static int usage(void) {
   fprintf(stderr, "usage: levelling_cli [--solve | --closed-form] [--cold] [--bench REPS] [FILE]\n"
@@ -92,7 +51,8 @@ struct run {
 };
 
 /* One call on problem q; the output lands in r->out and r->info. */
-static int run_one(struct run *r, const double *q) {
+static int run_one(void *ctx, const double *q) {
+  struct run *r = ctx;
   switch (r->mode) {
     case M_SOLVE:
       return hexopt_solve(q + HEXOPT_IN_KNEES, q + HEXOPT_IN_HIPS, q + HEXOPT_IN_UP, r->warm,
@@ -119,41 +79,23 @@ static int print_all(struct run *r, const double *problems, size_t n_cases) {
   return failures;
 }
 
+static int failed(int status) { return status < 0; }
+
 static int bench(struct run *r, const double *problems, size_t n_cases, long reps) {
-  double *t = calloc(n_cases ? n_cases : 1, sizeof *t), sum = 0, t_prev, clock_us;
-  size_t c;
+  struct timing T = {0};
+  double sum = 0, t_prev, clock_us;
   long k;
-  int failures = 0;
-  if (!t) return -1;
-  for (c = 0; c < n_cases; ++c)  /* untimed pass: caches, branch predictors */
-    failures += run_one(r, problems + c * (size_t)r->per) < 0;
-  t_prev = now_s();
-  for (k = 0; k < reps; ++k)
-    for (c = 0; c < n_cases; ++c) {  /* a different problem on every call */
-      double t_now;
-      run_one(r, problems + c * (size_t)r->per);
-      t_now = now_s();
-      t[c] += t_now - t_prev;
-      t_prev = t_now;
-    }
+  if (time_calls(run_one, r, failed, problems, n_cases, r->per, reps, &T)) return -1;
   t_prev = now_s();
   for (k = 0; k < 1000; ++k) { double t_now = now_s(); sum += t_now - t_prev; t_prev = t_now; }
   clock_us = sum / 1000 * 1e6;
-  sum = 0;
-  for (c = 0; c < n_cases; ++c) {
-    t[c] = t[c] / (double)reps * 1e6;
-    sum += t[c];
-  }
-  qsort(t, n_cases, sizeof *t, cmp_double);
   if (n_cases)
     printf("{\"mode\": \"%s\", \"cases\": %zu, \"reps\": %ld, \"median_us\": %.4f, \"p10_us\": %.4f, "
            "\"p25_us\": %.4f, \"p75_us\": %.4f, \"p90_us\": %.4f, \"min_us\": %.4f, "
            "\"mean_us\": %.4f, \"clock_us\": %.4f, \"failures\": %d, \"real_size\": %d}\n",
-           MODE_NAMES[r->mode], n_cases, reps, quantile(t, n_cases, 0.5), quantile(t, n_cases, 0.1),
-           quantile(t, n_cases, 0.25), quantile(t, n_cases, 0.75), quantile(t, n_cases, 0.9),
-           t[0], sum / (double)n_cases, clock_us, failures, hexopt_real_size());
-  free(t);
-  return failures;
+           MODE_NAMES[r->mode], n_cases, reps, T.median, T.p10, T.p25, T.p75, T.p90, T.min, T.mean,
+           clock_us, T.failures, hexopt_real_size());
+  return T.failures;
 }
 
 int main(int argc, char **argv) {
@@ -198,7 +140,7 @@ int main(int argc, char **argv) {
     fprintf(stderr, "levelling_cli: cannot open %s\n", path);
     return 2;
   }
-  problems = read_problems(in, r.per, &n_cases);
+  problems = read_problems(in, r.per, "levelling_cli", &n_cases);
   if (in != stdin) fclose(in);
   if (!problems) return 2;
   r.work = malloc(r.work_bytes);

@@ -23,47 +23,7 @@
 #include <time.h>
 
 #include "hexopt_serial.h"
-
-static double now_s(void) {
-  struct timespec t;
-  clock_gettime(CLOCK_MONOTONIC, &t);
-  return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
-}
-
-static int cmp_double(const void *a, const void *b) {
-  double x = *(const double *)a, y = *(const double *)b;
-  return (x > y) - (x < y);
-}
-
-static double quantile(const double *v, size_t n, double q) {
-  double pos = q * (double)(n - 1);
-  size_t i = (size_t)pos;
-  double f = pos - (double)i;
-  return i + 1 < n ? v[i] * (1 - f) + v[i + 1] * f : v[n - 1];
-}
-
-static double *read_problems(FILE *in, size_t *n_cases) {
-  size_t cap = 1024, n = 0;
-  double *v = malloc(cap * sizeof *v), x;
-  if (!v) return 0;
-  while (fscanf(in, "%lf", &x) == 1) {
-    if (n == cap) {
-      double *w = realloc(v, 2 * cap * sizeof *v);
-      if (!w) { free(v); return 0; }
-      v = w;
-      cap *= 2;
-    }
-    v[n++] = x;
-  }
-  if (!feof(in) || n % HEXOPT_SERIAL_N_P) {
-    fprintf(stderr, "serial_cli: expected numbers only, %d per problem; read %zu numbers\n",
-            HEXOPT_SERIAL_N_P, n);
-    free(v);
-    return 0;
-  }
-  *n_cases = n / HEXOPT_SERIAL_N_P;
-  return v;
-}
+#include "cli_bench.h"
 
 struct run {
   int closed_form;
@@ -72,7 +32,8 @@ struct run {
   double x[HEXOPT_SERIAL_N_X], info[HEXOPT_SERIAL_N_INFO];
 };
 
-static int run_one(struct run *r, const double *p) {
+static int run_one(void *ctx, const double *p) {
+  struct run *r = ctx;
   if (r->closed_form)
     return hexopt_serial_closed_form(p, r->x, r->info, r->work, r->work_bytes);
   return hexopt_serial_level(p, r->x, r->info, r->work, r->work_bytes);
@@ -92,37 +53,18 @@ static int print_all(struct run *r, const double *problems, size_t n_cases) {
   return failures;
 }
 
+static int failed(int status) { return status != HEXOPT_SERIAL_OK; }
+
 static int bench(struct run *r, const double *problems, size_t n_cases, long reps) {
-  double *t = calloc(n_cases ? n_cases : 1, sizeof *t), sum = 0, t_prev;
-  size_t c;
-  long k;
-  int failures = 0;
-  if (!t) return -1;
-  for (c = 0; c < n_cases; ++c)  /* untimed pass: caches, branch predictors */
-    failures += run_one(r, problems + c * HEXOPT_SERIAL_N_P) != HEXOPT_SERIAL_OK;
-  t_prev = now_s();
-  for (k = 0; k < reps; ++k)
-    for (c = 0; c < n_cases; ++c) {
-      double t_now;
-      run_one(r, problems + c * HEXOPT_SERIAL_N_P);
-      t_now = now_s();
-      t[c] += t_now - t_prev;
-      t_prev = t_now;
-    }
-  for (c = 0; c < n_cases; ++c) {
-    t[c] = t[c] / (double)reps * 1e6;
-    sum += t[c];
-  }
-  qsort(t, n_cases, sizeof *t, cmp_double);
+  struct timing T = {0};
+  if (time_calls(run_one, r, failed, problems, n_cases, HEXOPT_SERIAL_N_P, reps, &T)) return -1;
   if (n_cases)
     printf("{\"mode\": \"%s\", \"cases\": %zu, \"reps\": %ld, \"median_us\": %.4f, \"p10_us\": %.4f, "
            "\"p25_us\": %.4f, \"p75_us\": %.4f, \"p90_us\": %.4f, \"min_us\": %.4f, "
            "\"mean_us\": %.4f, \"failures\": %d}\n",
-           r->closed_form ? "closed_form" : "level", n_cases, reps, quantile(t, n_cases, 0.5),
-           quantile(t, n_cases, 0.1), quantile(t, n_cases, 0.25), quantile(t, n_cases, 0.75),
-           quantile(t, n_cases, 0.9), t[0], sum / (double)n_cases, failures);
-  free(t);
-  return failures;
+           r->closed_form ? "closed_form" : "level", n_cases, reps, T.median, T.p10, T.p25, T.p75,
+           T.p90, T.min, T.mean, T.failures);
+  return T.failures;
 }
 
 int main(int argc, char **argv) {
@@ -152,7 +94,7 @@ int main(int argc, char **argv) {
     fprintf(stderr, "serial_cli: cannot open %s\n", path);
     return 2;
   }
-  problems = read_problems(in, &n_cases);
+  problems = read_problems(in, HEXOPT_SERIAL_N_P, "serial_cli", &n_cases);
   if (in != stdin) fclose(in);
   if (!problems || !(r.work = malloc(r.work_bytes))) return 2;
   failures = reps ? bench(&r, problems, n_cases, reps) : print_all(&r, problems, n_cases);
