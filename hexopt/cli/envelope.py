@@ -45,9 +45,10 @@ def add_envelope_parser(sub) -> None:
     p.add_argument("--reposition", action="store_true",
                    help="also the envelope with the hips free (feet repositioned by stepping): "
                         "drawn beside the fixed-hip one, and under \"reposition\" in the JSON")
-    p.add_argument("--method", choices=("fast", "nlp"), default="fast",
-                   help="fast: the closed-form envelope, every heading at once (default; checked "
-                        "against the NLP path to 0.01 deg); nlp: bisection with the levelling NLP")
+    p.add_argument("--method", choices=("fast", "nlp"), default=None,
+                   help="fast: the closed-form envelope, every heading at once (the default for "
+                        "rod-linkage legs; checked against the NLP path to 0.01 deg); nlp: bisection "
+                        "with the levelling NLP (the only one, and the default, for serial-3dof legs)")
     p.add_argument("--bench", type=int, nargs="?", const=3, default=None, metavar="RUNS",
                    help="also time both methods side by side: RUNS sweeps of the NLP path (default "
                         "3), 20 fast runs after each, medians (under \"bench\" in the JSON)")
@@ -57,7 +58,7 @@ def add_envelope_parser(sub) -> None:
 def run(args) -> int:
     from hexopt.levelling.envelope import envelope
     from hexopt.levelling.fast_envelope import fast_envelope
-    from hexopt.robot.leg_kinds import require_rod_linkage
+    from hexopt.robot.leg_kinds import SERIAL_3DOF
     from hexopt.robot.model import load_model
 
     if not 0 < args.step <= 90:
@@ -67,8 +68,11 @@ def run(args) -> int:
         print("error: --bench takes at least 1 run", file=sys.stderr)
         return 2
     model = load_model(args.model)
-    require_rod_linkage(model, "hexopt envelope")  # the envelope's NLP is 2-DOF so far
     yaws = np.radians(np.arange(0.0, 360.0, args.step))
+    if model.leg_kind == SERIAL_3DOF:
+        return _serial(model, yaws, args)
+    if args.method is None:
+        args.method = "fast"
     if args.method == "fast":
         env = fast_envelope(model, yaws)
     else:
@@ -76,13 +80,19 @@ def run(args) -> int:
     marks = _summary(model, env)
     moved = _reposition(model, yaws, args) if args.reposition else None
     bench = _bench(args) if args.bench is not None else None
+    doc = env.as_json()
+    doc["method"] = args.method
+    if moved is not None:
+        doc["reposition"] = moved.as_json(model.leg_names)
+    if bench is not None:
+        doc["bench"] = bench
+    _write(model, env, doc, marks, args, beside=[] if moved is None else [(moved.envelope, "hips free")])
+    return 0
+
+
+def _write(model, env, doc: dict, marks, args, beside=()) -> None:
+    """``--json`` and ``--plot``, for either leg kind."""
     if args.json:
-        doc = env.as_json()
-        doc["method"] = args.method
-        if moved is not None:
-            doc["reposition"] = moved.as_json(model.leg_names)
-        if bench is not None:
-            doc["bench"] = bench
         with open(args.json, "w") as f:
             json.dump(doc, f, indent=1)
         print(f"wrote {args.json}")
@@ -90,9 +100,48 @@ def run(args) -> int:
         from hexopt.plotting.envelope import plot_envelope
 
         plot_envelope(env, args.plot, title=f"{model.name}: max levelable inclination (deg) vs yaw",
-                      marks=marks, beside=[] if moved is None else [(moved.envelope, "hips free")])
+                      marks=marks, beside=beside)
         print(f"wrote {args.plot}")
+
+
+def _serial(model, yaws, args) -> int:
+    """The envelope of a serial-3dof model: per heading, the steepest slope the levelling NLP
+    levels with the feet where they stand (the compiled level phase where a current build is
+    there, IPOPT where it does not level or there is none)."""
+    from hexopt.levelling.serial_envelope import as_envelope, print_serial_envelope, serial_envelope
+
+    for flag, given in (("--method fast", args.method == "fast"), ("--bench", args.bench is not None),
+                        ("--reposition", args.reposition)):
+        if given:
+            what = ("is the rod-linkage leg's closed form; a serial-3dof model's envelope is the NLP's "
+                    "(--method nlp, its default)") if flag == "--method fast" else "is not yet built for serial-3dof legs"
+            print(f"error: {flag} {what} ({model.path})", file=sys.stderr)
+            return 2
+    args.method = "nlp"
+    rows = serial_envelope(model, yaws, _serial_solver(model),
+                           progress=None if args.no_progress else progress_bar())
+    print_serial_envelope(model, rows=rows)
+    env = as_envelope(rows)
+    marks = _summary(model, env)
+    doc = {**env.as_json(), "method": "nlp", "leg_kind": model.leg_kind,
+           "binding": [r.binding for r in rows]}
+    _write(model, env, doc, marks, args)
     return 0
+
+
+def _serial_solver(model):
+    """The compiled 3-DOF level phase with IPOPT behind it, or IPOPT alone (one note line)."""
+    from functools import partial
+
+    from hexopt.compiled.serial_runtime import load, solve_serial_compiled
+    from hexopt.errors import RuntimeLibraryError
+
+    try:
+        load(model)
+    except RuntimeLibraryError as exc:
+        print(f"note: IPOPT alone ({exc})", file=sys.stderr)
+        return None
+    return partial(solve_serial_compiled, fallback="ipopt")
 
 
 def _summary(model, env) -> list:
