@@ -151,7 +151,7 @@ def _summary(model, env) -> list:
     worst = int(np.argmin(env.max_inclination))
     print(f"{model.name}: max levelable inclination {math.degrees(env.max_inclination[best]):.2f} deg "
           f"(yaw {math.degrees(env.yaw[best]):.0f} deg), min {math.degrees(env.max_inclination[worst]):.2f} deg "
-          f"(yaw {math.degrees(env.yaw[worst]):.0f} deg, {env.binding_leg[worst]} {env.binding_limit[worst]})")
+          f"(yaw {math.degrees(env.yaw[worst]):.0f} deg, {(env.binding_leg[worst] + ' ' + env.binding_limit[worst]).strip()})")
     weakest = int(np.argmin(env.stability_margin))
     print(f"  stability margin levelled at the steepest levelable slope: min "
           f"{1e3 * env.stability_margin[weakest]:.1f} mm (yaw {math.degrees(env.yaw[weakest]):.0f} deg; "
