@@ -8,9 +8,15 @@ Targets and positions are quarter-microseconds (``*_q``) or microseconds (``*_us
 Replies are checked: a Get Moving State other than 0 or 1, a Get Position outside what a
 Maestro channel can report, error bits the Maestro does not have, or bytes nobody asked for
 are garbage on the line and raise :class:`MaestroError` (never read as "still moving").
+
+The Maestro's USB serial number (:func:`usb_serial_number`, :meth:`Maestro.usb_serial_number`)
+comes from pyserial's port listing, not from the protocol: the calibration file's
+``[identity] maestro_serial_number``.
 """
 
 from __future__ import annotations
+
+import os
 
 from hexopt.hardware import MAESTRO
 from hexopt.robot.servo import MAESTRO_MAX_US, MAESTRO_MIN_US, QUARTERS_PER_US, quarter_us
@@ -33,6 +39,38 @@ MIN_SERVO_POSITION_Q = int(MAESTRO_MIN_US * QUARTERS_PER_US)
 _ERROR_MASK = sum(1 << b for b in proto.ERROR_BITS)
 
 
+def usb_serial_number(device, list_ports=None) -> str | None:
+    """The USB serial number of the serial port at path ``device``, from pyserial's port listing.
+
+    ``device`` is resolved first (``/dev/serial/by-id/usb-Pololu_…-if00`` is a symlink to
+    ``/dev/ttyACM0``), then matched against each listed port's ``device``, resolved too.
+    ``list_ports()`` returns ``serial.tools.list_ports_common.ListPortInfo``-like objects
+    (``device``, ``serial_number``); default ``serial.tools.list_ports.comports``. On Linux it
+    lists the ``/sys/class/tty`` devices: a USB device's ``serial_number`` is its USB serial
+    string; a UART's is None, and a pseudo-terminal (the twin's Maestro, ``hexopt emulate
+    maestro``) is not listed at all.
+
+    Returns
+    -------
+    str or None
+        None when no listed port is at that path, it has no serial number (not a USB device),
+        or the listing failed (an OSError): the identity is then unknown, never wrong.
+    """
+    if list_ports is None:
+        from serial.tools.list_ports import comports as list_ports  # pyserial
+    target = os.path.realpath(device)
+    try:
+        ports = list(list_ports())
+    except OSError:
+        return None
+    for info in ports:
+        path = getattr(info, "device", None)
+        if path and os.path.realpath(path) == target:
+            serial_number = getattr(info, "serial_number", None)
+            return str(serial_number) if serial_number else None
+    return None
+
+
 class Maestro:
     """A Maestro on a serial port.
 
@@ -53,6 +91,9 @@ class Maestro:
         to that device number (``0xAA``, device number, command with its MSB cleared, data;
         the Maestro's factory device number is 12), so only the Maestro with that number on
         a daisy chain obeys.
+    list_ports : callable, optional
+        The port listing :meth:`usb_serial_number` reads (``serial.tools.list_ports.comports``
+        by default; a test gives a list of fakes).
 
     Raises
     ------
@@ -65,8 +106,11 @@ class Maestro:
     #: State, Get Errors, and its own speed and acceleration ramps.
     capabilities = MAESTRO
 
-    def __init__(self, port, *, timeout=0.1, n_channels=None, device_number=None):
+    def __init__(self, port, *, timeout=0.1, n_channels=None, device_number=None, list_ports=None):
         self.n_channels = n_channels
+        self._list_ports = list_ports
+        #: The path opened, None for a port object given.
+        self.device_path = port if isinstance(port, str) else None
         if device_number is not None and not 0 <= int(device_number) <= 0x7F:
             raise ValueError(f"device number {device_number!r} out of 0..127")
         self.device_number = None if device_number is None else int(device_number)
@@ -89,6 +133,13 @@ class Maestro:
             self.port_name = getattr(port, "port", None) or getattr(port, "name", None) \
                 or repr(port)
         self._queried = False  # stale input before the first query is flushed, not an error
+
+    def usb_serial_number(self) -> str | None:
+        """The USB serial number of the port this Maestro was opened on (:func:`usb_serial_number`):
+        None for a port object given, a pseudo-terminal or a port that is no USB device."""
+        if self.device_path is None:
+            return None
+        return usb_serial_number(self.device_path, self._list_ports)
 
     # -- transport -------------------------------------------------------------------------
 
