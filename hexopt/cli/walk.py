@@ -198,7 +198,7 @@ def _walk_robot(args, model, config, walk, log, cal):
     from hexopt.walking.walker import WALK_DLPF, SleepMeter, WalkRunner
 
     meter = SleepMeter(time.sleep)  # the ticks' cost leaves the waits for the IMU out
-    with open_robot(args, imu_options={"dlpf": WALK_DLPF, "sleep": meter}, model=model) as robot:
+    with open_robot(args, imu_options={"dlpf": WALK_DLPF, "sleep": meter}, model=model, calibration=cal) as robot:
         print(f"robot: {model.name}, {robot.describe()}")
         if robot.rest_pose:
             print(robot.rest_pose)
@@ -209,6 +209,8 @@ def _walk_robot(args, model, config, walk, log, cal):
 
 def _report(s, wall: float, log_path) -> None:
     f = (lambda v, fmt: "-" if v is None else fmt.format(v))
+    for note in getattr(s, "calibration_notes", ()):  # another robot's calibration, limits shrunk
+        print(f"  calibration:    {note}")
     print(f"  outcome:        {s.outcome} ({s.message})")
     print(f"  distance:       {s.distance_m:.3f} m at {100 * s.speed_m_s:.2f} cm/s (odometry {s.odometry_m:.3f} m, "
           f"{s.strides:.1f} gait cycles, strides of {f(s.stride_mm, '{:.1f}')} mm)")

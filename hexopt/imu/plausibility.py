@@ -201,16 +201,35 @@ class AccelScale:
     raw_from_corrected: np.ndarray | None = None
     level_up_imu: np.ndarray | None = None
 
-    def bounds(self, tilt_rad: float, temp_c: float) -> tuple[float, float]:
+    def bounds(self, tilt_rad: float, temp_c: float, window_se: float = 0.0) -> tuple[float, float]:
         """(low, high) of |a| / 1 g at a still pose whose raw reading is ``tilt_rad`` from the
         level reference, die at ``temp_c``: scale ± (4σ + the datasheet's drift over the
         temperature difference + :func:`magnitude_tilt_rate` × (this tilt + the
-        calibration's))."""
+        calibration's)). With ``window_se``, the standard error of the reading's own mean
+        |a| / 1 g, the 4σ is of the difference: 4 √(σ² + window_se²)."""
         dt = abs(temp_c - self.temperature_c) if math.isfinite(temp_c) else UNKNOWN_TEMPERATURE_SPAN_C
         drift = (SENSITIVITY_TEMPCO_PER_C * 1.2 + math.hypot(*ZERO_G_TEMPCO_G_PER_C)) * dt
-        half = (SCALE_SIGMAS * self.sigma + drift
+        half = (SCALE_SIGMAS * math.hypot(self.sigma, window_se) + drift
                 + magnitude_tilt_rate(temp_c) * (abs(tilt_rad) + self.tilt_rad))
         return self.scale - half, self.scale + half
+
+    def judge(self, mean_accel, g: float, up_reference, temp_c: float,
+              window_se: float = 0.0) -> tuple[float, float, float, float]:
+        """``(ratio, low, high, tilt)`` of a still mean ``mean_accel`` (m/s², IMU axes, as the
+        estimator sees it: corrected when :attr:`raw_from_corrected` is given): its raw |a| / ``g``,
+        the :meth:`bounds` at its raw direction's angle ``tilt`` (rad) from the level reference
+        (:attr:`level_up_imu`, else ``up_reference``), die temperature ``temp_c`` and the mean's
+        standard error ``window_se`` (|a| / 1 g). The
+        calibrated :func:`check_magnitude` and a run's still measurements
+        (:meth:`hexopt.loop.meter.Meter.judge_scale`) judge by it."""
+        mean = np.asarray(mean_accel, dtype=float)
+        raw = mean if self.raw_from_corrected is None else self.raw_from_corrected @ mean
+        ratio = float(np.linalg.norm(raw)) / g
+        ref = np.asarray(up_reference if self.level_up_imu is None else self.level_up_imu, float)
+        cos = float(np.dot(raw, ref)) / max(float(np.linalg.norm(raw) * np.linalg.norm(ref)), 1e-12)
+        tilt = math.acos(min(1.0, max(-1.0, cos)))
+        lo, hi = self.bounds(tilt, temp_c, window_se)
+        return ratio, lo, hi, tilt
 
 
 def check_magnitude(mean_accel, g: float, up_reference, *, temp_c: float = float("nan"),
@@ -251,11 +270,7 @@ def check_magnitude(mean_accel, g: float, up_reference, *, temp_c: float = float
         (lo, hi), why = datasheet_magnitude_bounds(temp_c), "the MPU-6050 datasheet's worst case"
         ratio = mag / g
     else:
-        raw = mean if scale.raw_from_corrected is None else scale.raw_from_corrected @ mean
-        ratio = float(np.linalg.norm(raw)) / g
-        ref = np.asarray(up_reference if scale.level_up_imu is None else scale.level_up_imu, float)
-        cos = float(np.dot(raw, ref)) / max(float(np.linalg.norm(raw) * np.linalg.norm(ref)), 1e-12)
-        lo, hi = scale.bounds(math.acos(min(1.0, max(-1.0, cos))), temp_c)
+        ratio, lo, hi, _ = scale.judge(mean, g, up_reference, temp_c)
         why = f"the calibration's measured scale {scale.scale:.4f} +- {scale.sigma:.4f}, drift and tilt"
     if not lo <= ratio <= hi:
         at = f" at {temp_c:.0f} C" if math.isfinite(temp_c) else ""

@@ -6,6 +6,10 @@ over a still window as long as the band needs (:meth:`Meter.measure_up`, with th
 carry across the last move as a prior), waits for the body to settle after a move and looks
 (a fixed still average, for the step primitive and the probes). Each measurement comes back as
 a value (:class:`Measurement`); nothing the loop decides is kept here.
+
+Every still measurement's |a| is checked against the MPU-6050 datasheet's worst case (a fault
+beyond it) and, with a calibration, judged against the scale it measured
+(:meth:`Meter.judge_scale`): the first that contradicts it is a calibration note, not a fault.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from hexopt.imu import GravityEstimator, StillnessDetector, calibrate_gyro_bias
 from hexopt.imu.attitude import body_roll_pitch
 from hexopt.imu.errors import ImuError, NotStillError
 from hexopt.imu.fusion import ComplementaryFilter
+from hexopt.imu.registers import STANDARD_GRAVITY
 from hexopt.levelling.carry import GyroCarry, fuse
 from hexopt.levelling.hold import filtered_stderr
 from hexopt.robot import tilt
@@ -98,13 +103,17 @@ class Meter:
         applied to every raw accelerometer vector; None: none.
     accel_scale : hexopt.imu.plausibility.AccelScale, optional
         The calibration's measured accelerometer scale: every still measurement's magnitude is
-        checked against it instead of the datasheet's worst case.
+        judged against it (:meth:`judge_scale`: a note, not a fault; the datasheet's worst case
+        is the fault).
     """
 
     def __init__(self, model, imu, recorder, config, correction=None, accel_scale=None):
         self.model, self.imu, self.recorder, self.config = model, imu, recorder, config
         self.correction = correction
         self.accel_scale = accel_scale
+        #: The note of the first still measurement whose |a| contradicted :attr:`accel_scale`
+        #: (:meth:`judge_scale`), None while none has.
+        self.scale_note = None
         self.detector = StillnessDetector(gyro_threshold_rad_s=config.still_gyro,
                                           accel_std_threshold_m_s2=config.still_accel_std,
                                           min_samples=min(10, config.still_window))
@@ -230,8 +239,7 @@ class Meter:
             ``resync(where) -> bool`` (:meth:`hexopt.loop.commander.Commander.resync`).
         """
         cfg = self.config
-        estimator = GravityEstimator(self.model.imu_rotation, detector=self.detector,
-                                     gyro_bias=self.gyro_bias, accel_scale=self.accel_scale)
+        estimator = GravityEstimator(self.model.imu_rotation, detector=self.detector, gyro_bias=self.gyro_bias)
         deadline = self.recorder.now() + cfg.still_timeout
         # The gyro calibration's samples were taken while still, just before: the first
         # measurement starts from them instead of from zero (then only once).
@@ -279,9 +287,12 @@ class Meter:
         return self._with_up(est, *fused), note, prior
 
     def _finish(self, est, window, carried: str, frame, sample_stderr: float) -> Measurement:
-        """Log the measurement, start the carry from it, return it."""
+        """Judge its |a| (:meth:`judge_scale`), log the measurement, start the carry from it,
+        return it."""
+        note = self.judge_scale(window)
+        warning = f"; warning: {note}" if note else ""
         self.recorder.event("measure", f"{len(window)} samples, up stderr "
-                                       f"{math.degrees(est.stderr_rad):.4f} deg{carried}",
+                                       f"{math.degrees(est.stderr_rad):.4f} deg{carried}{warning}",
                             *tilt.paper_roll_pitch(est.up_imu))
         if self.carry is not None:
             self.carry.start(est.up_imu, est.stderr_rad, window[-1].t_s)
@@ -313,8 +324,10 @@ class Meter:
         ------
         NotStillError
         """
-        return GravityEstimator(self.model.imu_rotation, detector=self.detector, gyro_bias=self.gyro_bias,
-                                accel_scale=self.accel_scale).estimate(samples)
+        est = GravityEstimator(self.model.imu_rotation, detector=self.detector,
+                               gyro_bias=self.gyro_bias).estimate(samples)
+        self.judge_scale(samples)
+        return est
 
     def look(self, samples: int, timeout_s: float, what: str):
         """Gravity-up averaged over ``samples`` still samples, body frame (an UpEstimate).
@@ -324,16 +337,55 @@ class Meter:
         ImuError
             Not still within ``timeout_s``: the message starts with ``what``.
         """
-        est = GravityEstimator(self.model.imu_rotation, detector=self.detector, gyro_bias=self.gyro_bias,
-                               accel_scale=self.accel_scale)
+        est = GravityEstimator(self.model.imu_rotation, detector=self.detector, gyro_bias=self.gyro_bias)
         deadline = self.recorder.now() + timeout_s
         while True:
             try:
-                return est.estimate(self.read(samples))
+                window = self.read(samples)
+                up = est.estimate(window)
+                self.judge_scale(window)
+                return up
             except NotStillError as exc:
                 if self.recorder.now() > deadline:
                     raise ImuError(f"{what}: the robot did not come to rest within "
                                    f"{timeout_s:g} s ({exc})") from None
+
+    def judge_scale(self, window) -> str | None:
+        """The note when ``window`` (still samples, the calibration's correction applied) is the
+        first still measurement whose |a| contradicts the calibration's measured scale
+        (:attr:`accel_scale`) beyond its stated uncertainty; None otherwise (and once one has:
+        it is noted once, in the summary's ``calibration_notes``).
+
+        Beyond: outside :meth:`hexopt.imu.plausibility.AccelScale.bounds`, the scale ± (4σ of
+        the difference, √(σ² + the window's own standard error²), + the datasheet's drift over
+        the die temperature's distance from the calibration's + the datasheet's tilt rate ×
+        (this reading's angle from the level reference + the calibration's poses')). No
+        temperature correction is applied to |a| (the datasheet bounds the drift, it does not
+        give it): the bound widens instead. Not a fault: a different robot's calibration, or an
+        IMU changed since, reads another |a|; the datasheet's worst case, which every
+        measurement is checked against, stays the fault."""
+        if self.accel_scale is None or self.scale_note is not None or not window:
+            return None
+        scale = self.accel_scale
+        accel = np.array([np.asarray(s.accel, float) for s in window])
+        raw = accel if scale.raw_from_corrected is None else accel @ np.asarray(scale.raw_from_corrected).T
+        ratios = np.linalg.norm(raw, axis=1) / STANDARD_GRAVITY
+        se = float(np.std(ratios, ddof=1)) / math.sqrt(len(ratios)) if len(ratios) > 1 else 0.0
+        temp = float(np.mean([s.temp_c for s in window]))
+        ratio, lo, hi, tilt_rad = scale.judge(accel.mean(axis=0), STANDARD_GRAVITY,
+                                              self.model.imu_rotation.T @ tilt.Z, temp, se)
+        if lo <= ratio <= hi:
+            return None
+        self.scale_note = (
+            f"the accelerometer reads |a| = {ratio:.4f} g at rest, where the calibration's "
+            f"{scale.scale:.4f} +- {scale.sigma:.4f} g allows {lo:.4f} to {hi:.4f} g (4 sigma with this "
+            f"window's {se:.4f}, the drift over {temp - scale.temperature_c:+.1f} C, "
+            f"{math.degrees(tilt_rad):.1f} deg from the level reference): a different robot's "
+            f"calibration, or this IMU changed since (calibrate this robot: hexopt calibrate)")
+        notes = getattr(self.recorder.summary, "calibration_notes", None)
+        if notes is not None:
+            notes.append(self.scale_note)
+        return self.scale_note
 
     def settle(self, rate_threshold: float, base_rate=None) -> None:
         """After the servos' moving flag: read until the body is still (bias-corrected gyro rate

@@ -1,6 +1,6 @@
 """Every robot within the datasheets works: the robots whose accelerometer reads 0.90 or 1.10 g
 at rest (build seeds 12 and 22) calibrate and level on the twin; the calibration measures the
-scale; a calibration whose scale is wrong makes the run refuse the accelerometer."""
+scale; a calibration whose scale is wrong is a note, and the run goes on."""
 
 from __future__ import annotations
 
@@ -61,9 +61,10 @@ def test_a_robot_beyond_ten_percent_calibrates_and_levels(tmp_path, build_seed):
 
 
 @pytest.mark.slow
-def test_a_calibration_with_a_wrong_scale_is_refused(tmp_path):
-    """Build 12 reads about 1.10 g; a file that says 1.00 g: the calibrated run faults with the
-    magnitude message naming the calibration's scale (the datasheet bound would accept it)."""
+def test_a_calibration_with_a_wrong_scale_is_noted_and_the_run_goes_on(tmp_path):
+    """Build 12 reads about 1.10 g; a file that says 1.00 g: the calibrated run prints one
+    calibration line naming the file's scale and what this accelerometer reads, and levels on
+    (the datasheet's worst case, which 1.10 g is within, stays the fault)."""
     from hexopt.sim.calibrate import calibrate_on_twin  # noqa: F401 (the twin is importable)
 
     model = hexopt.load_model(MODEL_PATH)
@@ -74,5 +75,8 @@ def test_a_calibration_with_a_wrong_scale_is_refused(tmp_path):
     wrong = tmp_path / "wrong.toml"
     dataclasses.replace(cal, accel_scale=(1.00, cal.accel_scale[1], cal.accel_scale[2])).write(wrong)
     r = hexopt_cli("level", "--sim", "--build-seed", "12", "--calibration", str(wrong))
-    out = r.stdout + r.stderr
-    assert "accelerometer magnitude" in out and "the calibration's measured scale 1.0000" in out, out
+    assert r.returncode == 0, r.stdout + r.stderr
+    lines = [ln for ln in r.stdout.splitlines() if "the accelerometer reads |a| = 1.1" in ln]
+    assert len(lines) == 1 and lines[0].startswith("  calibration:    "), r.stdout
+    assert "where the calibration's 1.0000 +- " in lines[0]
+    assert "outcome:        done" in r.stdout
