@@ -13,6 +13,8 @@ channel.
 
 from __future__ import annotations
 
+import errno
+
 from hexopt.errors import HexoptError
 from hexopt.robot.servo import PCA9685_COUNTS, PCA9685_OUTPUTS, QUARTERS_PER_US, pwm_count_us
 from hexopt.servo import pca9685_registers as reg
@@ -22,9 +24,13 @@ def _read(bus, address: int, register: int, bus_id) -> int:
     try:
         return bus.read_byte_data(address, register)
     except OSError as exc:
+        if exc.errno in (errno.EREMOTEIO, errno.ENXIO):  # Linux i2c-dev: the address got no ACK
+            why = (f"no device acknowledges 0x{address:02X}: check its power, SDA/SCL, its address pins "
+                   f"(0x40 + A5..A0) and the bus number (`i2cdetect -y {bus_id}` lists what answers)")
+        else:
+            why = "the bus failed mid-transfer (wiring, noise, or a device holding the bus?)"
         raise HexoptError(f"PCA9685 at 0x{address:02X} on I2C bus {bus_id}: read of register "
-                          f"0x{register:02X} failed ({exc.strerror or exc}): check its power, SDA/SCL "
-                          f"and address pins (`i2cdetect -y {bus_id}` lists what answers)") from None
+                          f"0x{register:02X} failed ({exc.strerror or exc}): {why}") from None
 
 
 def mode1_text(mode1: int) -> str:

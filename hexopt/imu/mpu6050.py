@@ -215,9 +215,14 @@ class MPU6050:
                         self._sleep(self.retry_delay_s)
         code = last.errno
         name = errno_mod.errorcode.get(code, "?") if code is not None else "no errno"
+        bus = "N" if self.bus_id is None else self.bus_id
         hint = ""
-        if code in (errno_mod.EREMOTEIO, errno_mod.ENXIO, errno_mod.EIO):
-            hint = " (no ACK: check wiring, 3.3 V supply, pull-ups and the AD0 address pin)"
+        if code in (errno_mod.EREMOTEIO, errno_mod.ENXIO):  # Linux i2c-dev: the address got no ACK
+            hint = (f" (no ACK: no device acknowledges 0x{self.address:02X}: check its 3.3 V supply, SDA/SCL "
+                    f"and pull-ups, the AD0 pin (low 0x68, high 0x69) and the bus number; `i2cdetect -y "
+                    f"{bus}` lists what answers)")
+        elif code == errno_mod.EIO:
+            hint = " (the bus failed mid-transfer: check SDA/SCL, the pull-ups and the 3.3 V supply)"
         raise ImuError(
             f"{self._where()}: {what} failed after {self.retries + 1} attempt(s): "
             f"errno {code} ({name}): {last.strerror or last}{hint}",
