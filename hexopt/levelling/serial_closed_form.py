@@ -17,7 +17,6 @@ closed-form reference (:mod:`hexopt.codegen.serial_generate`).
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -25,6 +24,7 @@ import numpy as np
 
 from hexopt.errors import UnreachableError
 from hexopt.levelling import serial_problem as sp
+from hexopt.levelling.serial_reach import closed_form_moved
 from hexopt.robot import serial_leg as sl
 from hexopt.robot import symbolic as ca
 from hexopt.robot import tilt
@@ -171,55 +171,19 @@ def legs_inverse_expr(model: "Model", p, position) -> tuple[list, object]:
     return q, violation
 
 
-#: Bisection steps of :func:`most_level_closed_form` on the fraction of the turn (2⁻⁴⁰ of it).
-GEODESIC_STEPS = 40
-
-
 def solve_serial_closed_form(model: "Model", joints, up, target_up=None, *,
                              min_clearance: float = sp.DEFAULT_MIN_CLEARANCE_M) -> "sp.SerialLevellingResult":
     """The closed form as a solver, NumPy only: :func:`closed_form_pose` at the target where it
-    lies inside the limits, else :func:`most_level_closed_form`. The same arguments, result and
-    input errors as :func:`hexopt.levelling.serial_nlp.solve_serial`; ``method="closed_form"``.
-    Neither checks the NLP's torque, stability or clearance constraints: the result reports
-    them (``stability_margin``, ``torques``, ``clearance``) for the caller to check."""
+    lies inside the limits and the body's clearance, else the body moved to where it does, else
+    the most level such attitude (:func:`hexopt.levelling.serial_reach.closed_form_moved`). The
+    same arguments, result and input errors as :func:`hexopt.levelling.serial_nlp.solve_serial`;
+    ``method="closed_form"``. Neither checks the NLP's torque or stability constraints: the
+    result reports them (``stability_margin``, ``torques``) for the caller to check."""
     problem = sp.make_problem(model, joints, up, target_up, min_clearance=min_clearance)
     cf = closed_form_pose(model, problem)
     if cf.feasible:
-        return sp.finish(model, problem, cf.decision(), solver_status="closed form", method="closed_form")
-    return most_level_closed_form(model, problem)
+        result = sp.finish(model, problem, cf.decision(), solver_status="closed form", method="closed_form")
+        if result.clearance >= problem.min_clearance - 1e-9:
+            return result
+    return closed_form_moved(model, problem)
 
-
-def most_level_closed_form(model: "Model", problem: "sp.SerialProblem") -> "sp.SerialLevellingResult":
-    """The most level closed-form pose along the geodesic from the attitude now to the target:
-    bisection (:data:`GEODESIC_STEPS`) on the fraction s of the turn for which
-    :func:`closed_form_pose` at v(s) = the measured up turned s of the way onto the target
-    stays inside the limits (s = 0 is the pose held now). The NLP searches every attitude and
-    body position, so its residual is at most this one's: the fallback where a solver fails
-    beyond reach, as :func:`hexopt.levelling.closed_form.solve_levelling_closed_form` is for
-    2-DOF legs."""
-    turn = tilt.rotation_vector(problem.up, problem.target_up)
-
-    def at(s: float) -> tuple[ClosedFormPose, np.ndarray]:
-        v = tilt.from_rotation_vector(s * turn) @ problem.up
-        return closed_form_pose(model, dataclasses.replace(problem, target_up=v)), v
-
-    lo, hi = 0.0, 1.0
-    best, v_best = at(0.0)
-    for _ in range(GEODESIC_STEPS):
-        mid = 0.5 * (lo + hi)
-        cf, v = at(mid)
-        if cf.feasible:
-            lo, best, v_best = mid, cf, v
-        else:
-            hi = mid
-    x = best.decision() if best.feasible else _held(problem)
-    x[sp.X_W] = sp.gnomonic(problem.target_up, v_best)
-    return sp.finish(model, problem, x, solver_status=f"closed form along the geodesic ({lo:.4f} of the turn)",
-                     method="closed_form")
-
-
-def _held(problem: "sp.SerialProblem") -> np.ndarray:
-    """The pose held now as a decision vector (t = 0); its attitude is set by the caller."""
-    x = np.zeros(sp.N_X)
-    x[sp.X_Q] = problem.joints_now.ravel()
-    return x

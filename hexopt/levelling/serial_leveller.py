@@ -8,9 +8,10 @@ Feed :meth:`SerialLeveller.step` each still measurement — gravity-up in the le
 ``result.body_position``: :func:`hexopt.levelling.serial_path.body_path`), ``"done"`` or
 ``"give_up"`` (the iteration limit; or beyond reach, ``joints`` the most level attitude's pose
 and ``reason`` its residual tilt). The band, the iteration limit, the edge-of-reach rule (a most
-level pose predicted inside the band is a command) and the fallback of a failed solve (the
-closed form's most level pose along the geodesic when the target is beyond its reach; a
-failure where the closed form reaches the target is a fault) are the 2-DOF leveller's.
+level pose predicted inside the band is a command) and the fallback of a failed solve are the
+2-DOF leveller's: where the closed form about the feet's centroid cannot reach the target, the
+NumPy search of :mod:`hexopt.levelling.serial_reach` (the body moved; else the most level
+attitude along the geodesic); a failure where the closed form reaches the target is a fault.
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ import numpy as np
 from hexopt.errors import SolverError
 from hexopt.levelling.band import Band
 from hexopt.levelling.leveller import COMMAND, DONE, GIVE_UP
-from hexopt.levelling.serial_closed_form import closed_form_pose, most_level_closed_form
+from hexopt.levelling.serial_closed_form import closed_form_pose
+from hexopt.levelling.serial_reach import closed_form_moved
 from hexopt.levelling import serial_problem as sp
 from hexopt.robot import tilt
 
@@ -124,8 +126,8 @@ class SerialLeveller:
         return self.frame.from_target(up), np.asarray(self.frame.up_body, float)
 
     def _solve(self, joints, up) -> "sp.SerialLevellingResult":
-        """The run's solve; a solver failure falls back on the closed form's most level pose
-        along the geodesic when the closed form cannot reach the target (re-raised otherwise)."""
+        """The run's solve; a solver failure falls back on :func:`closed_form_moved` when the
+        closed form about the centroid cannot reach the target (re-raised otherwise)."""
         up_body, target = self._body(up)
         try:
             return self.solve(self.model, joints, up_body, target)
@@ -133,7 +135,7 @@ class SerialLeveller:
             problem = sp.make_problem(self.model, joints, up_body, target)
             if closed_form_pose(self.model, problem).feasible:
                 raise  # a solver failure on a target the closed form reaches is a real fault
-            result = most_level_closed_form(self.model, problem)
+            result = closed_form_moved(self.model, problem)
             return dataclasses.replace(result, solver_status=f"{result.solver_status} (the solver failed: {exc})")
 
     def step(self, up, joints) -> SerialDecision:
