@@ -196,3 +196,27 @@ def test_imu_on_a_missing_bus_is_one_line(onboard):
 def test_commands_that_need_a_missing_package_say_so(onboard, args, package):
     r = hexopt(onboard, *args)
     one_error_line(r, f"needs {package}", "pip install")
+
+
+def test_a_raspberry_pi_compiles_its_solver_on_the_robot(onboard, pca9685_model):
+    """docs/raspberry-pi.md's route for a 64-bit Pi (no armhf library fits it): the build
+    directory copied with its generated C but no library, ``python -m hexopt.codegen.compile``
+    run in the onboard venv (gcc only, no CasADi), and ``hexopt level`` on the PCA9685 model then
+    loads that library and stops at the missing bus; before the compile it stops at the missing
+    library instead (so the second run shows the compiled one loaded)."""
+    if Path("/dev/i2c-99").exists():
+        pytest.skip("this machine has an I2C bus 99")
+    from hexopt.compiled.runtime import default_build_dir
+
+    venv, robot, env = onboard
+    src = default_build_dir(pca9685_model)
+    dst = robot / "build" / src.name
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("obj", "armhf", "liblevelling.so", "levelling_cli"))
+    assert (dst / "levelling_gen.c").is_file() and not (dst / "liblevelling.so").exists()
+    level = ("level", "--model", "models/paper_hexapod_pca9685.toml", "--i2c-bus", "99")
+    one_error_line(hexopt(onboard, *level), "liblevelling.so")
+    r = _run([venv / "bin" / "python", "-m", "hexopt.codegen.compile", dst, "--target", "native"], cwd=robot,
+             env=env, timeout=PIP_TIMEOUT_S)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert (dst / "liblevelling.so").is_file()
+    one_error_line(hexopt(onboard, *level), "cannot open I2C bus 99 (/dev/i2c-99)")
