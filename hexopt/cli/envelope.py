@@ -1,5 +1,5 @@
-"""``hexopt envelope MODEL [--json out.json] [--plot out.png] [--method fast|nlp] [--bench]``: the
-reachable slope envelope."""
+"""``hexopt envelope MODEL [--json out.json] [--plot out.png] [--method fast|nlp] [--bench]
+[--reposition]``: the reachable slope envelope."""
 
 from __future__ import annotations
 
@@ -43,8 +43,9 @@ def add_envelope_parser(sub) -> None:
     p.add_argument("--step", type=float, default=5.0, metavar="DEG", help="yaw step (default: 5)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--reposition", action="store_true",
-                   help="also the envelope with the hips free (feet repositioned by stepping): "
-                        "drawn beside the fixed-hip one, and under \"reposition\" in the JSON")
+                   help="also the envelope with the feet repositioned by stepping (rod-linkage legs: "
+                        "the hips free; serial-3dof legs: each foot placed on the slope): drawn beside "
+                        "the other one, and under \"reposition\" in the JSON")
     p.add_argument("--method", choices=("fast", "nlp"), default=None,
                    help="fast: the closed-form envelope, every heading at once (the default for "
                         "rod-linkage legs; checked against the NLP path to 0.01 deg); nlp: bisection "
@@ -90,8 +91,8 @@ def run(args) -> int:
     return 0
 
 
-def _write(model, env, doc: dict, marks, args, beside=()) -> None:
-    """``--json`` and ``--plot``, for either leg kind."""
+def _write(model, env, doc: dict, marks, args, beside=(), label=None) -> None:
+    """``--json`` and ``--plot``, for either leg kind (``label``: ``env``'s in the plot)."""
     if args.json:
         with open(args.json, "w") as f:
             json.dump(doc, f, indent=1)
@@ -100,18 +101,18 @@ def _write(model, env, doc: dict, marks, args, beside=()) -> None:
         from hexopt.plotting.envelope import plot_envelope
 
         plot_envelope(env, args.plot, title=f"{model.name}: max levelable inclination (deg) vs yaw",
-                      marks=marks, beside=beside)
+                      marks=marks, beside=beside, label=label)
         print(f"wrote {args.plot}")
 
 
 def _serial(model, yaws, args) -> int:
     """The envelope of a serial-3dof model: per heading, the steepest slope the levelling NLP
     levels with the feet where they stand (the compiled level phase where a current build is
-    there, IPOPT where it does not level or there is none)."""
+    there, IPOPT where it does not level or there is none); with ``--reposition`` also with the
+    feet repositioned (:mod:`hexopt.levelling.serial_reposition`), printed beside it."""
     from hexopt.levelling.serial_envelope import as_envelope, print_serial_envelope, serial_envelope
 
-    for flag, given in (("--method fast", args.method == "fast"), ("--bench", args.bench is not None),
-                        ("--reposition", args.reposition)):
+    for flag, given in (("--method fast", args.method == "fast"), ("--bench", args.bench is not None)):
         if given:
             what = ("is the rod-linkage leg's closed form; a serial-3dof model's envelope is the NLP's "
                     "(--method nlp, its default)") if flag == "--method fast" else "is not yet built for serial-3dof legs"
@@ -120,13 +121,43 @@ def _serial(model, yaws, args) -> int:
     args.method = "nlp"
     rows = serial_envelope(model, yaws, _serial_solver(model),
                            progress=None if args.no_progress else progress_bar())
-    print_serial_envelope(model, rows=rows)
+    moved = _serial_reposition(model, yaws, rows, args) if args.reposition else None
+    if moved is None:
+        print_serial_envelope(model, rows=rows)
     env = as_envelope(rows)
     marks = _summary(model, env)
     doc = {**env.as_json(), "method": "nlp", "leg_kind": model.leg_kind,
            "binding": [r.binding for r in rows]}
-    _write(model, env, doc, marks, args)
+    beside = []
+    if moved is not None:
+        from hexopt.levelling import serial_reposition as sr
+
+        doc["reposition"] = sr.as_json(model, moved)
+        beside = [(sr.as_envelope(model, moved), "feet repositioned")]
+        _print_moved(moved)
+    _write(model, env, doc, marks, args, beside=beside,
+           label="feet where they stand" if beside else None)
     return 0
+
+
+def _serial_reposition(model, yaws, rows, args):
+    """The 3-DOF envelope with the feet repositioned, printed beside the fixed-feet ``rows``."""
+    from hexopt.levelling import serial_reposition as sr
+
+    moved = sr.reposition_envelope(model, yaws, progress=None if args.no_progress else progress_bar())
+    sr.print_beside(model, rows, moved)
+    return moved
+
+
+def _print_moved(moved) -> None:
+    """The repositioned envelope's one-line summary (after the fixed-feet one's)."""
+    m = np.array([r.max_inclination for r in moved])
+    margins = [r.stance.stability_margin for r in moved if r.stance is not None]
+    worst = int(np.argmin(m))
+    print(f"  feet repositioned (stepping first): min {math.degrees(m[worst]):.2f} deg (yaw "
+          f"{math.degrees(moved[worst].yaw):.0f} deg, {moved[worst].binding}), max "
+          f"{math.degrees(m.max()):.2f} deg; stability margin at the edge >= "
+          f"{1000 * min(margins, default=math.nan):.0f} mm")
 
 
 def _serial_solver(model):

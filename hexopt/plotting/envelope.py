@@ -21,7 +21,7 @@ def draw_envelope(ax, env, label: str = "max levelable inclination", marks=(),
     ax.plot(yaw, inc, "-", lw=2, label=label)
     ax.fill(yaw, inc, alpha=0.15)
     legs = np.array(env.binding_leg)[order]
-    for leg in sorted(set(legs)) if binding else ():
+    for leg in sorted(set(legs) - {""}) if binding else ():  # "": no leg binds (body clearance)
         sel = legs == leg
         ax.scatter(env.yaw[order][sel], np.degrees(env.max_inclination[order][sel]), s=12, label=f"{leg} binds")
     for text, y, i in marks:
@@ -32,12 +32,16 @@ def draw_envelope(ax, env, label: str = "max levelable inclination", marks=(),
     ax.set_rlabel_position(200)
 
 
-def plot_envelope(env, path: str, title: str = "", marks=(), beside=()) -> None:
+def plot_envelope(env, path: str, title: str = "", marks=(), beside=(), label: str | None = None) -> None:
     """Write the polar envelope plot to ``path``; ``beside``: (envelope, label) pairs drawn
-    with it (the envelope with the hips free, :mod:`hexopt.levelling.reposition`)."""
+    with it (the envelope with the hips free, :mod:`hexopt.levelling.reposition`, or with the
+    feet repositioned, :mod:`hexopt.levelling.serial_reposition`); ``label`` that of ``env``
+    (default "hips fixed" when there is one beside it)."""
     fig = Figure(figsize=(7, 7))
     ax = fig.add_subplot(projection="polar")
-    draw_envelope(ax, env, label="hips fixed" if beside else "max levelable inclination", marks=marks)
+    if label is None:
+        label = "hips fixed" if beside else "max levelable inclination"
+    draw_envelope(ax, env, label=label, marks=marks)
     for other, label in beside:
         draw_envelope(ax, other, label=label, binding=False)
     ax.set_title(title or "reachable slope envelope: max levelable inclination (deg) vs yaw")
