@@ -290,11 +290,17 @@ def _open_maestro(port, timeout, device_number=None):
 
 
 def _channel_limits(args, model_loader):
-    """(name, min_us, max_us) allowed for ``args.channel``."""
+    """(name, min_us, max_us) allowed for ``args.channel``: a PCA9685 model's shrunk by its
+    uncalibrated clock's ±5 % (:func:`hexopt.calibration.clock.clock_limited`)."""
     if not args.model:
         lo, hi = args.limits
         return f"channel {args.channel}", lo, hi
     model = (model_loader or _default_model_loader)(args.model)
+    if getattr(getattr(model, "controller", None), "kind", None) == "pca9685":
+        from hexopt.calibration.clock import clock_limited, driver_clock
+
+        kw = driver_clock(model)  # no calibration here: the clock known to ±5 %
+        model, _ = clock_limited(model, kw["clock_tolerance"], kw["oscillator_hz"])
     for cal in model.servos:
         if cal.channel == args.channel:
             return cal.name, cal.min_us, cal.max_us

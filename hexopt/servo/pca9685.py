@@ -54,8 +54,8 @@ from dataclasses import dataclass
 from hexopt.errors import HexoptError
 from hexopt.hardware import ServoCapabilities
 from hexopt.robot.servo import (PCA9685_COUNTS, PCA9685_DEFAULT_FREQUENCY_HZ, PCA9685_OSCILLATOR_HZ,
-                                PCA9685_OUTPUTS, QUARTERS_PER_US, pca9685_prescale, pwm_count_us,
-                                pwm_counts)
+                                PCA9685_OSCILLATOR_TOLERANCE, PCA9685_OUTPUTS, QUARTERS_PER_US,
+                                pca9685_prescale, pwm_count_us, pwm_counts)
 from hexopt.servo import pca9685_registers as reg
 
 #: What a PCA9685 can do behind the servo port: read back the pulse it is set to emit and its
@@ -197,7 +197,13 @@ class Pca9685:
         PWM frame rate asked for, Hz (default 50); it runs at what the prescale gives
         (:attr:`frame_us`).
     oscillator_hz : float or sequence of float, optional
-        Each board's clock as the host knows it, Hz: the nominal 25 MHz, or calibrated values.
+        Each board's clock as the host knows it, Hz: the nominal 25 MHz, or calibrated values
+        (:func:`hexopt.calibration.clock.driver_clock`).
+    clock_tolerance : float or sequence of float, optional
+        How far each board's real clock may be from ``oscillator_hz``, a fraction (default the
+        internal oscillator's ±5 %, :data:`~hexopt.robot.servo.PCA9685_OSCILLATOR_TOLERANCE`;
+        a calibrated clock's few σ). The driver does not use it: it tells the loop how far
+        inside the pulse limits to command (:func:`hexopt.calibration.clock.clock_limited`).
     channels : iterable of int, optional
         The channels the robot uses. Given, no output of a cold-started board emits before each
         of them has had a target (the first pose complete); None: the first command's.
@@ -228,8 +234,8 @@ class Pca9685:
     readback_source = "the PCA9685 boards' registers"
 
     def __init__(self, bus, addresses=(0x40,), *, frequency_hz=PCA9685_DEFAULT_FREQUENCY_HZ,
-                 oscillator_hz=PCA9685_OSCILLATOR_HZ, channels=None, bus_id=None, sleep=time.sleep,
-                 retries=RETRIES, retry_delay_s=RETRY_DELAY_S):
+                 oscillator_hz=PCA9685_OSCILLATOR_HZ, clock_tolerance=PCA9685_OSCILLATOR_TOLERANCE,
+                 channels=None, bus_id=None, sleep=time.sleep, retries=RETRIES, retry_delay_s=RETRY_DELAY_S):
         if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
             raise ValueError(f"retries must be a whole number >= 0, got {retries!r}")
         self.retries, self.retry_delay_s, self.retries_used = retries, float(retry_delay_s), 0
@@ -239,6 +245,9 @@ class Pca9685:
             raise ValueError(f"addresses must be distinct 7-bit addresses, got {list(addresses)}")
         n = len(self.addresses)
         self.oscillator_hz = _per_board(oscillator_hz, n, "oscillator_hz")
+        self.clock_tolerance = _per_board(clock_tolerance, n, "clock_tolerance")
+        if not all(0 <= t < 1 for t in self.clock_tolerance):
+            raise ValueError(f"clock_tolerance must be fractions in [0, 1), got {self.clock_tolerance}")
         #: PRE_SCALE per board, and one count and one frame of each, µs.
         self.prescales = [pca9685_prescale(osc, frequency_hz) for osc in self.oscillator_hz]
         self.count_us = [pwm_count_us(p, osc) for p, osc in zip(self.prescales, self.oscillator_hz)]

@@ -208,7 +208,7 @@ def run_on_twin(model, *, inclination: float, yaw: float, config: RunnerConfig =
                       build=twin_build(model, build_seed, ideal), faults=faults,
                       calibration_samples=config.gyro_bias_samples, log=log, log_path=log_path,
                       twin_options={"ground_motion": ground_motion, "ambient_c": ambient_c}, device_number=device_number,
-                      video=video, video_band=(config.tolerance, config.attitude),
+                      video=video, video_band=(config.tolerance, config.attitude), calibration=calibration,
                       truth=functools.partial(_LevelTruth, target_up=_target_up(model, config))) as s:
 
         def on_event(event, t):

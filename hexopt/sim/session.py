@@ -81,7 +81,7 @@ def twin_session(model, *, inclination: float, yaw: float, truth: Callable, seed
                  log_path: str | None = None, log_columns=None, twin_options: dict | None = None,
                  device_number: int | None = None, sleep_wrapper: Callable | None = None,
                  imu_options: dict | None = None, video: str | None = None,
-                 video_band: tuple = (math.radians(0.3), None)):
+                 video_band: tuple = (math.radians(0.3), None), calibration=None):
     """Open a :class:`TwinSession` of ``model``'s twin on a slope of ``inclination`` at ``yaw``
     (rad, :class:`hexopt.sim.Twin`'s frame).
 
@@ -114,6 +114,8 @@ def twin_session(model, *, inclination: float, yaw: float, truth: Callable, seed
     video : str, optional
         An MP4 file to render the run into (:func:`hexopt.sim.video.record_video`), with
         ``video_band`` = (tolerance rad, target attitude or None) drawn on it.
+    calibration : hexopt.calibration.file.Calibration, optional
+        The run's calibration: PCA9685 boards are driven at its clocks (:func:`servo_driver`).
 
     Yields
     ------
@@ -130,7 +132,7 @@ def twin_session(model, *, inclination: float, yaw: float, truth: Callable, seed
         with _settled_twin(model, inclination, yaw, seed, build, twin_options or {}, fault_set,
                            log, video, video_band) as (twin, recorder):
             recorder_of_truth = truth(twin, model)
-            with _drivers(model, twin, device_number, sleep_wrapper, imu_options or {}) as drivers:
+            with _drivers(model, twin, device_number, sleep_wrapper, imu_options or {}, calibration) as drivers:
                 yield TwinSession(twin=twin, clock=twin.clock, log=log, faults=fault_set,
                                   truth=recorder_of_truth, video=recorder, **drivers)
     finally:
@@ -176,7 +178,7 @@ def _settled_twin(model, inclination, yaw, seed, build, twin_options, fault_set,
 
 
 @contextlib.contextmanager
-def _drivers(model, twin, device_number, sleep_wrapper, imu_options):
+def _drivers(model, twin, device_number, sleep_wrapper, imu_options, calibration=None):
     """The real MPU-6050 driver and the servo controller's on ``twin``'s emulated bus and port:
     the Maestro on its pty, or the PCA9685 boards on the IMU's bus, at rest
     (:func:`hexopt.loop.rest_pose.start_at_rest`: the stance commanded first)."""
@@ -187,28 +189,30 @@ def _drivers(model, twin, device_number, sleep_wrapper, imu_options):
     sleep = clock.sleep if sleep_wrapper is None else sleep_wrapper(clock.sleep)
     imu = MPU6050(twin.bus, bus_id="twin", time_source=clock.now, sleep=sleep, **imu_options)
     servo_map = ServoMap.from_model(model)
-    with servo_driver(model, twin, servo_map, device_number) as (servo, rest):
+    with servo_driver(model, twin, servo_map, device_number, calibration) as (servo, rest):
         yield {"sleep": sleep, "imu": imu, "maestro": servo, "servo_map": servo_map, "rest_pose": rest}
 
 
 @contextlib.contextmanager
-def servo_driver(model, twin, servo_map, device_number=None):
+def servo_driver(model, twin, servo_map, device_number=None, calibration=None):
     """The servo controller's driver on ``twin``: the Maestro on its pty, or the PCA9685 boards
     on the IMU's bus, at rest (:func:`hexopt.loop.rest_pose.start_at_rest`: the stance
-    commanded first); yields (the driver, what the rest pose did or None). Also
-    ``hexopt calibrate --sim``'s (:mod:`hexopt.sim.calibrate`)."""
+    commanded first), each board at the model's ``oscillator_hz`` times ``calibration``'s clock
+    factor, if it has one (:func:`hexopt.calibration.clock.driver_clock`); yields (the driver,
+    what the rest pose did or None). Also ``hexopt calibrate --sim``'s (:mod:`hexopt.sim.calibrate`)."""
     from hexopt.servo import Maestro
 
     if model.controller.kind != "pca9685":
         with Maestro(twin.maestro_port, device_number=device_number) as maestro:
             yield maestro, None
         return
+    from hexopt.calibration.clock import driver_clock
     from hexopt.loop.rest_pose import start_at_rest
     from hexopt.servo.pca9685 import Pca9685
 
     c = model.controller
-    boards = Pca9685(twin.bus, c.addresses, frequency_hz=c.frequency_hz, oscillator_hz=c.oscillator_hz,
-                     channels=servo_map.channels, bus_id="twin", sleep=twin.clock.sleep)
+    boards = Pca9685(twin.bus, c.addresses, frequency_hz=c.frequency_hz, channels=servo_map.channels,
+                     bus_id="twin", sleep=twin.clock.sleep, **driver_clock(model, calibration))
     try:
         yield boards, start_at_rest(boards, servo_map, model, twin.clock.sleep)
     finally:

@@ -109,7 +109,7 @@ def walk_on_twin(model, *, inclination: float, yaw: float, walk: WalkConfig = Wa
                       calibration_samples=config.gyro_bias_samples, log=log, log_path=log_path,
                       log_columns=WALK_COLUMNS, twin_options={"terrain": ramp},
                       device_number=device_number, sleep_wrapper=SleepMeter,
-                      imu_options={"dlpf": WALK_DLPF}, truth=_WalkTruth) as s:
+                      imu_options={"dlpf": WALK_DLPF}, truth=_WalkTruth, calibration=calibration) as s:
         truth = s.truth
         for i, c in enumerate("xyz"):
             s.log.set_source(f"body_{c}_m", lambda i=i: float(truth.position[i]))

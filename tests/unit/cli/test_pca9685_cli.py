@@ -211,3 +211,16 @@ def test_rest_pose_ramps_from_what_reads_back(model):
     assert "commanded the model's stance first" in line
     again = Pca9685(bus, [0x40], channels=servo_map.channels, sleep=sleeps.append)
     assert again.warm == [True] and start_at_rest(again, servo_map, model, sleeps.append) is None
+
+
+def test_servo_us_stays_inside_the_limits_the_uncalibrated_clock_allows(pi_bus, lock_dir):
+    """1750 us is inside LF.knee's [1220, 1780] but not inside them shrunk by the clock's ±5 %
+    (to [1283.44, 1688.48] us, whole counts): refused, nothing sent."""
+    from hexopt.cli import build_parser
+
+    bus, board, _ = pi_bus
+    args = build_parser().parse_args(["servo", "--model", MODEL, "--channel", "1", "--us", "1750"])
+    err = io.StringIO()
+    assert args.func(args, out=io.StringIO(), err=err) == 2
+    assert err.getvalue().count("\n") == 1 and "LF.knee" in err.getvalue() and "1688.48" in err.getvalue()
+    assert bus.log == []
