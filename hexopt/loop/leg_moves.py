@@ -10,8 +10,9 @@ the kind.
   :class:`~hexopt.levelling.serial_leveller.SerialLeveller` on the (6, 3) joints with the
   feet fixed where they stand, every command the body's path
   (:func:`hexopt.levelling.serial_path.body_path`, a damped one a fraction of it), its
-  solution refused below the stability margin. Not yet for 3-DOF legs: the knee probes (a
-  give-up says so), calibration files, hold mode (refused in one line at the start).
+  solution refused below the stability margin, the ground and stability figures from its
+  feet. Not yet for 3-DOF legs: the knee probes (a give-up says so), calibration files, hold
+  mode (refused in one line at the start).
 """
 
 from __future__ import annotations
@@ -149,21 +150,18 @@ class SerialMoves(RodLinkageMoves):
         from hexopt.levelling.serial_leveller import SerialLeveller
 
         ses = self.session
-        return SerialLeveller(ses.model, band=band, max_iterations=max_iterations, solve=self._timed,
+        return SerialLeveller(ses.model, band=band, max_iterations=max_iterations, solve=self.solve,
                               frame=ses.frame)
 
-    def _timed(self, model, joints, up, target_up=None):
-        """:meth:`solve`, its wall time in the summary's ``solve_ms``."""
+    def decide(self, leveller, up):
+        """The decision; a solve's wall time (its fallback included) in the summary's ``solve_ms``."""
         import time
 
         t0 = time.perf_counter()
-        try:
-            return self.solve(model, joints, up, target_up)
-        finally:
+        decision = leveller.step(up, self.session.ledger.q)
+        if decision.result is not None:
             self.session.summary.solve_ms.append((time.perf_counter() - t0) * 1e3)
-
-    def decide(self, leveller, up):
-        return leveller.step(up, self.session.ledger.q)
+        return decision
 
     @staticmethod
     def has_pose(decision) -> bool:
@@ -202,8 +200,23 @@ class SerialMoves(RodLinkageMoves):
         return [], self.NO_PROBES
 
     def standing(self, up):
-        """Not computed for 3-DOF legs yet: (None, None, None)."""
-        return None, None, None
+        """(inclination deg, yaw deg, stability margin mm) at the end, from the feet of the
+        joints held (:func:`hexopt.levelling.ground.ground_from_normal` of their plane,
+        :func:`hexopt.levelling.stability.support_margin`); None where ``up`` or the pose is
+        unusable (the summary is finished after faults too)."""
+        from hexopt.levelling.ground import ground_from_normal
+        from hexopt.levelling.serial_path import feet_of
+        from hexopt.levelling.stability import support_margin
+        from hexopt.robot.tilt import fit_plane
+
+        model = self.session.model
+        try:
+            feet = feet_of(model, self.session.ledger.q)
+            g = ground_from_normal(fit_plane(feet)[0], up)
+            m = support_margin(feet, model.com, up, model.leg_names)
+        except ValueError:
+            return None, None, None
+        return g.inclination_deg, g.yaw_deg, m.margin_mm
 
 
 def leg_moves(session):
