@@ -141,10 +141,12 @@ def _serial(model, yaws, args) -> int:
 
 
 def _serial_reposition(model, yaws, rows, args):
-    """The 3-DOF envelope with the feet repositioned, printed beside the fixed-feet ``rows``."""
+    """The 3-DOF envelope with the feet repositioned, printed beside the fixed-feet ``rows`` (each
+    heading's search starts at the fixed-feet edge: the same answer, in half the solves)."""
     from hexopt.levelling import serial_reposition as sr
 
-    moved = sr.reposition_envelope(model, yaws, progress=None if args.no_progress else progress_bar())
+    moved = sr.reposition_envelope(model, yaws, below=[r.max_inclination for r in rows],
+                                   progress=None if args.no_progress else progress_bar())
     sr.print_beside(model, rows, moved)
     return moved
 

@@ -29,8 +29,10 @@ for the NLP. The feet-stay rows of the levelling NLP vanish (the feet are where 
 put them). The slope is **levelable** when IPOPT finds a point within every constraint
 (violation ≤ :data:`~hexopt.levelling.serial_nlp.ACCEPT_VIOLATION`); the margin s makes the
 answer the placement with the most joint travel left, a well-posed point at every feasible
-slope. Bisection per heading as :mod:`hexopt.levelling.serial_envelope` does, each solve
-warm-started from the last levelled placement, and from the stance when that fails.
+slope. Per heading the edge is found as :mod:`hexopt.levelling.serial_envelope` finds it, by
+bisection, after a march up from a known-levelable slope in 1° steps (:func:`reposition_row`:
+an infeasible solve far beyond the edge costs ten feasible ones near it), each solve
+warm-started from the last levelled placement.
 
 Neighbouring feet are those consecutive in :func:`~hexopt.levelling.serial_problem.support_cycle`
 (the front and rear pairs included); the coxa limits already keep the legs' directions apart
@@ -244,7 +246,8 @@ def solve_stance(model: "Model", inclination: float, yaw: float, x0=None, *,
                  spacing: float = DEFAULT_FOOT_SPACING) -> RepositionedStance:
     """Where to put the feet to stand level on a slope of ``inclination`` at heading ``yaw``
     (rad, from uphill, CCW from above): the module doc's NLP from ``x0`` (a decision vector,
-    default the stance), then from the stance when ``x0`` was given and failed.
+    default the stance), then from the stance when ``x0`` was given and IPOPT ended without a
+    verdict (not at a point within the constraints, nor Infeasible_Problem_Detected).
 
     Returns
     -------
@@ -260,7 +263,7 @@ def solve_stance(model: "Model", inclination: float, yaw: float, x0=None, *,
         stats = nlp.solver.stats()
         x = np.array(sol["x"]).ravel()
         ok = bool(stats.get("success", False)) and _violation(nlp, x, prm) <= ACCEPT_VIOLATION
-        if ok:
+        if ok or stats.get("return_status") == "Infeasible_Problem_Detected":
             break
     return stance_of(model, x, prm, str(stats.get("return_status", "?")), ok)
 
@@ -297,17 +300,36 @@ class RepositionedRow:
     stance: RepositionedStance | None
 
 
-def reposition_row(model: "Model", yaw: float, **kw) -> RepositionedRow:
-    """The steepest inclination at ``yaw`` (rad) with the feet repositioned, by bisection on
-    [0, :data:`~hexopt.levelling.serial_envelope.MAX_INCLINATION`] to
-    :data:`~hexopt.levelling.serial_envelope.RESOLUTION`; keywords to :func:`solve_stance`."""
+#: The march's step, rad: feasible solves warm-started a step apart take ~15 iterations, an
+#: infeasible one far beyond the edge up to the iteration limit, so the edge is approached from
+#: below and bisected within one step.
+MARCH_STEP = math.radians(1.0)
+
+
+def reposition_row(model: "Model", yaw: float, below: float | None = None, **kw) -> RepositionedRow:
+    """The steepest inclination at ``yaw`` (rad) with the feet repositioned: up from ``below``
+    (rad: an inclination known to level, e.g. the fixed-feet edge; checked, else 0) by
+    :data:`MARCH_STEP` while it levels, each solve warm-started from the last placement, then
+    bisection in the last step to :data:`~hexopt.levelling.serial_envelope.RESOLUTION`, at most
+    :data:`~hexopt.levelling.serial_envelope.MAX_INCLINATION` (levelability assumed monotonic
+    in the inclination, as :mod:`hexopt.levelling.serial_envelope` does); keywords to
+    :func:`solve_stance`."""
     kept = solve_stance(model, 0.0, yaw, **kw)
     if not kept.levelled:
         return RepositionedRow(yaw, 0.0, "nothing levels on a flat floor", None)
-    top = solve_stance(model, MAX_INCLINATION, yaw, kept.x, **kw)
-    if top.levelled:
-        return RepositionedRow(yaw, MAX_INCLINATION, f"none below {math.degrees(MAX_INCLINATION):.0f} deg", top)
-    lo, hi = 0.0, MAX_INCLINATION
+    lo = 0.0
+    if below is not None and 0.0 < below <= MAX_INCLINATION:
+        r = solve_stance(model, below, yaw, kept.x, **kw)
+        lo, kept = (below, r) if r.levelled else (lo, kept)
+    hi = lo
+    while hi < MAX_INCLINATION:
+        hi = min(hi + MARCH_STEP, MAX_INCLINATION)
+        r = solve_stance(model, hi, yaw, kept.x, **kw)
+        if not r.levelled:
+            break
+        lo, kept = hi, r
+    else:
+        return RepositionedRow(yaw, lo, f"none below {math.degrees(MAX_INCLINATION):.0f} deg", kept)
     while hi - lo > RESOLUTION:
         mid = (lo + hi) / 2
         r = solve_stance(model, mid, yaw, kept.x, **kw)
@@ -320,13 +342,14 @@ def reposition_row(model: "Model", yaw: float, **kw) -> RepositionedRow:
     return RepositionedRow(yaw, lo, binding(model, kept, spacing, clearance), kept)
 
 
-def reposition_envelope(model: "Model", yaws: Iterable[float], *,
+def reposition_envelope(model: "Model", yaws: Iterable[float], *, below=None,
                         progress: Callable[[int, int], None] | None = None, **kw) -> list[RepositionedRow]:
-    """:func:`reposition_row` at each yaw (rad); ``progress(done, total)`` after each."""
+    """:func:`reposition_row` at each yaw (rad), from ``below[k]`` (rad, e.g. the fixed-feet
+    envelope at the same yaws) when given; ``progress(done, total)`` after each."""
     yaws = [float(y) for y in yaws]
     rows = []
     for k, yaw in enumerate(yaws):
-        rows.append(reposition_row(model, yaw, **kw))
+        rows.append(reposition_row(model, yaw, None if below is None else float(below[k]), **kw))
         if progress is not None:
             progress(k + 1, len(yaws))
     return rows
