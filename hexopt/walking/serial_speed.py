@@ -58,9 +58,17 @@ def fastest_timing(model, pattern: sg.GaitPattern, stride_m: float, grnd: sg.Gro
         A joint or pulse limit (not the speed) fails at every timing, or no slot up to
         :data:`_MAX_TICKS` ticks is slow enough.
     """
-    probe = plan(model, sg.SerialGait(pattern, stride_m, _PROBE_TICKS, step_height_m), grnd,
-                 speed_fraction=speed_fraction)
-    ticks = max(1, math.ceil(_PROBE_TICKS * probe.max_step / probe.allowed_step) - 1)
+    probe_ticks = _PROBE_TICKS
+    while True:  # a probe slow enough for the servos, its steps scaled to the allowed step
+        try:
+            probe = plan(model, sg.SerialGait(pattern, stride_m, probe_ticks, step_height_m), grnd,
+                         speed_fraction=speed_fraction)
+            break
+        except SerialGaitError as e:
+            if e.reason != "speed" or probe_ticks >= _MAX_TICKS:
+                raise
+            probe_ticks *= 2
+    ticks = max(1, math.ceil(probe_ticks * probe.max_step / probe.allowed_step) - 1)
     while True:
         gait = sg.SerialGait(pattern, stride_m, ticks, step_height_m)
         try:

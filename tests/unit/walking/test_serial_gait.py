@@ -224,3 +224,16 @@ def test_bench_refuses_a_rod_linkage_model():
     r = subprocess.run([sys.executable, "-m", "hexopt.bench.serial_walk_speed", str(ROOT / "models" / "paper_hexapod.toml")],
                        capture_output=True, text=True, cwd=ROOT, timeout=60)
     one_error_line(r, "not a serial-3dof model")
+
+
+def test_fastest_timing_is_the_shortest_slot_that_passes(model):
+    from hexopt.walking import serial_speed as ss
+
+    grnd = sg.ground(model, math.radians(5.0), 0.0)
+    gait = ss.fastest_timing(model, sg.TRIPOD, 0.06, grnd, 0.025)
+    sc.check_loaded_steps(model, sp.plan(model, gait, grnd))
+    quicker = dataclasses.replace(gait, ticks_per_slot=gait.ticks_per_slot - 1)
+    with pytest.raises(sp.SerialGaitError) as e:
+        sc.check_loaded_steps(model, sp.plan(model, quicker, grnd))
+    assert e.value.reason == "speed"
+    assert gait.speed_m_s == pytest.approx(0.06 / (0.5 * 2 * gait.ticks_per_slot * 0.02))
