@@ -50,7 +50,7 @@ def _runs(mask):
     return out
 
 
-def _walk(model, pattern, stride, incl_deg, yaw_deg, ticks=20, height=None):
+def _walk(model, pattern, stride, incl_deg, yaw_deg, ticks=30, height=None):
     grnd = sg.ground(model, math.radians(incl_deg), math.radians(yaw_deg))
     gait = sg.SerialGait(pattern, stride, ticks, sg.default_step_height(model) if height is None else height)
     return sp.plan(model, gait, grnd, cycles=2), grnd
