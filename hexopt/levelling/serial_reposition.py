@@ -273,7 +273,7 @@ def binding(model: "Model", st: RepositionedStance, spacing: float = DEFAULT_FOO
     """What is at its bound in the placement ``st`` at the edge ("; "-joined): the joints at a
     limit (the margin s within :data:`BIND_TOL` of 0), then torque, stability margin, body
     clearance and foot spacing within it; the nearest of them when none is."""
-    found, slack = [], {}
+    slack = {}
     for name, qs in zip(model.leg_names, st.joints):
         for joint, q in zip(model.joint_names, qs):
             lo, hi = model.leg(name).limits(joint)
