@@ -189,7 +189,7 @@ class Commander:
             self.meter.settle(self.settle_rate, base_rate)
         self.recorder.event("servos_stopped")
 
-    def command_path(self, poses, *, base_rate=None) -> None:
+    def command_path(self, poses, *, base_rate=None, note: str = "") -> None:
         """Send a path of poses in turn — a 3-DOF body's path with its feet where they stand
         (:func:`hexopt.levelling.serial_path.body_path`) — waiting for each step's move, then
         re-sync and wait for the body as :meth:`command` does.
@@ -205,6 +205,8 @@ class Commander:
             rad, in :attr:`PoseLedger.q` layout; the last is where the move ends.
         base_rate : (3,) array, optional
             As :meth:`command`.
+        note : str
+            Appended to the ``command`` row (what the path does to the body).
         """
         names = self.ledger.model.joint_names
         steps = [{j: np.asarray(q, float)[:, k] for k, j in enumerate(names)} for q in poses]
@@ -216,7 +218,7 @@ class Commander:
         if self.compensator is not None:
             self.compensator.reset(self.ledger.held_us)
         self.recorder.event("command", f"iteration {self.recorder.iteration}: the body's path in "
-                                       f"{len(poses)} step(s), the feet where they stand")
+                                       f"{len(poses)} step(s), the feet where they stand{note}")
         self.resync("after the move")
         self.meter.settle(self.settle_rate, base_rate)
         self.recorder.event("servos_stopped")

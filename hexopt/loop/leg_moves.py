@@ -181,11 +181,15 @@ class SerialMoves(RodLinkageMoves):
 
     def _path(self, decision, k: float, base_rate) -> None:
         from hexopt.levelling.serial_path import body_path
+        from hexopt.robot.tilt import rotation_vector_of
 
         ses, res = self.session, decision.result
         poses = body_path(ses.model, ses.ledger.q, res.body_rotation, res.body_position, upto=k,
                           joints_end=decision.joints if k == 1.0 else None, check=self._check)
-        ses.commander.command_path(poses, base_rate=base_rate)
+        turn = float(np.linalg.norm(rotation_vector_of(res.body_rotation))) * k
+        shift = float(np.linalg.norm(res.body_position)) * k
+        ses.commander.command_path(poses, base_rate=base_rate,
+                                   note=f"; the body turned {np.degrees(turn):.3f} deg and moved {shift * 1e3:.1f} mm")
 
     def _check(self, q) -> None:
         """The servo map's joint and pulse limits of one pose (ServoLimitError)."""
