@@ -115,6 +115,17 @@ def robot_args(robot: str, calibration=None) -> list:
     raise ValueError(f"unknown robot {robot!r}; one of {ROBOTS}")
 
 
+def _as_drawn_calibration(model_path, workdir) -> Path:
+    """The robot as drawn's calibration file (:func:`hexopt.sim.as_drawn_calibration.as_drawn_calibration`:
+    its PCA9685 board's clock known), written into ``workdir``."""
+    from hexopt.robot.model import load_model
+    from hexopt.sim.as_drawn_calibration import as_drawn_calibration
+
+    path = Path(workdir) / "as_drawn_calibration.toml"
+    as_drawn_calibration(load_model(model_path)).write(path)
+    return path
+
+
 def robot_label(robot: str, args: list) -> str:
     """The matrix's robot column: ``ideal``, ``as-built`` (calibrated) or ``as-built,
     uncalibrated``."""
@@ -214,7 +225,8 @@ def run_fault_row(name: str, robot: str = "ideal", workdir=None, *, calibration=
     summary and the twin's observation into ``workdir`` (a temporary directory if None).
     ``calibration``: the as-built robot's calibration file (:func:`as_built_calibration`;
     only the as-built robot takes it). A PCA9685 twin's fault runs on its model
-    (:func:`fault_model`; its solver must be current: :func:`ensure_solver`).
+    (:func:`fault_model`; its solver must be current: :func:`ensure_solver`), as drawn with its
+    board's clock known (:func:`_as_drawn_calibration`).
     """
     from hexopt.sim.faults import OBSERVATION_ENV, Observation
 
@@ -224,6 +236,8 @@ def run_fault_row(name: str, robot: str = "ideal", workdir=None, *, calibration=
     argv = ["level", "--sim", "--seed", "0", "--log", str(log), "--summary", str(summary)]
     model = fault_model(name)
     argv += ([] if model is None else ["--model", str(model)])
+    if model is not None and robot == "ideal":  # a PCA9685 as drawn: its clock known, not cut by ±5 %
+        argv += ["--calibration", str(_as_drawn_calibration(model, workdir))]
     argv += robot_args(robot, calibration) + ([] if name == BASELINE else ["--fault", name])
     t0 = time.perf_counter()
     code, out, err = run_cli(argv, {OBSERVATION_ENV: str(observed)})

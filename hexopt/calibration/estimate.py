@@ -24,6 +24,7 @@ import numpy as np
 
 from hexopt.calibration import observation as ob
 from hexopt.errors import HexoptError
+from hexopt.robot.servo import PCA9685_OSCILLATOR_TOLERANCE
 
 #: What the calibration does, written into every calibration file (``method``): the plan and
 #: the fit. Change it with the method; the twin benchmark remakes a cached calibration whose
@@ -61,13 +62,23 @@ PRIOR_SIGMA = np.array([math.radians(3.0)] * 2 + [0.05] * 6 + [math.radians(2.0)
                        + [HIP_HEIGHT_TOLERANCE_M / math.sqrt(3)] * ob.N_LEGS
                        + [LINK_TOLERANCE_M / math.sqrt(3)] * (ob.N_LEGS * ob.N_LINK)
                        + [math.radians(2.0)] * 2 + [PLATE_TILT_TOLERANCE_RAD / math.sqrt(3)] * 2)
-#: The parameters the calibration reports (the level reference, knee gains and offsets): the
-#: unobserved combinations are named among these.
+#: Prior 1σ of each PCA9685 board's clock error (:data:`hexopt.calibration.observation.CLOCK`):
+#: its internal oscillator's ±5 % (:data:`hexopt.robot.servo.PCA9685_OSCILLATOR_TOLERANCE`) as a
+#: uniform tolerance.
+CLOCK_PRIOR_SIGMA = PCA9685_OSCILLATOR_TOLERANCE / math.sqrt(3)
+#: The parameters the calibration reports (the level reference, knee gains and offsets; a
+#: PCA9685 model's clocks too, :func:`reported`): the unobserved combinations are named among
+#: these.
 REPORTED = np.r_[np.arange(ob.LEVEL.start, ob.LEVEL.stop), np.arange(ob.GAIN.start, ob.GAIN.stop),
                  np.arange(ob.OFFSET.start, ob.OFFSET.stop)]
 #: A direction whose posterior σ exceeds this fraction of its prior σ is "not observed".
 UNOBSERVED_RATIO = 0.5
 MAX_ITERATIONS = 200
+
+
+def reported(model) -> np.ndarray:
+    """:data:`REPORTED`, and each PCA9685 board's clock error of ``model``."""
+    return np.r_[REPORTED, ob.CLOCK + np.arange(ob.clock_boards(model))].astype(int)
 
 
 class CalibrationError(HexoptError):
@@ -144,15 +155,16 @@ def _residual_functions(model, measurements, theta0, stop_points: bool = True):
     """(r(θ), J(θ)) for the whitened measurement residuals, through CasADi when it is
     installed."""
     W = _whitening(model, measurements, theta0, stop_points)
+    n = len(theta0)
     try:
         import casadi as ca
     except ImportError:
         ca = None
     if ca is not None:
-        th = ca.SX.sym("theta", ob.N_PARAMS)
+        th = ca.SX.sym("theta", n)
         res = []
         for m, w in zip(measurements, W):
-            roll, pitch = m.predicted(model, [th[i] for i in range(ob.N_PARAMS)])
+            roll, pitch = m.predicted(model, [th[i] for i in range(n)])
             e = (m.roll - roll, m.pitch - pitch)
             res += [w[0, 0] * e[0] + w[0, 1] * e[1], w[1, 0] * e[0] + w[1, 1] * e[1]]
         r = ca.vertcat(*res)
@@ -172,8 +184,8 @@ def _residual_functions(model, measurements, theta0, stop_points: bool = True):
 
     def rj(theta):
         r0 = r_of(theta)
-        J = np.empty((r0.size, ob.N_PARAMS))
-        for k in range(ob.N_PARAMS):
+        J = np.empty((r0.size, n))
+        for k in range(n):
             h = 1e-6 * max(1.0, abs(theta[k]))
             tp, tm = theta.copy(), theta.copy()
             tp[k] += h
@@ -183,22 +195,26 @@ def _residual_functions(model, measurements, theta0, stop_points: bool = True):
     return rj
 
 
-def _describe(v: np.ndarray) -> str:
+def _describe(v: np.ndarray, names=ob.PARAMETERS) -> str:
     """A parameter combination (in units of each parameter's prior σ) as text: the terms
     with a weight of at least 0.2 of the largest."""
     v = v / np.abs(v).max()
-    terms = [f"{w:+.2f}·{ob.PARAMETERS[k]}" for k, w in enumerate(v) if abs(w) >= 0.2]
+    terms = [f"{w:+.2f}·{names[k]}" for k, w in enumerate(v) if abs(w) >= 0.2]
     return " ".join(terms)
 
 
 def prior(model, prior_sigma=PRIOR_SIGMA) -> tuple[np.ndarray, np.ndarray]:
     """(mean, 1σ) of the priors: the robot as drawn, with the compliance of the model's servos
     carrying its mass (κ₀ = m g / (stall torque / :data:`PROPORTIONAL_BAND_RAD`), rad/m, 1σ
-    :data:`COMPLIANCE_PRIOR_RELATIVE` of it; a 1σ given in ``prior_sigma`` wins)."""
-    mean = np.array(ob.nominal_parameters())
+    :data:`COMPLIANCE_PRIOR_RELATIVE` of it; a 1σ given in ``prior_sigma`` wins), and each
+    PCA9685 board's clock at nominal (1σ :data:`CLOCK_PRIOR_SIGMA`, unless ``prior_sigma``
+    gives the clocks' too)."""
+    mean = np.array(ob.nominal_parameters(model))
     kappa0 = model.body_mass * 9.80665 / (model.stall_torque / PROPORTIONAL_BAND_RAD)
     mean[ob.COMPLIANCE] = kappa0
     sigma = np.array(prior_sigma, float)
+    if sigma.size == ob.N_PARAMS:
+        sigma = np.r_[sigma, [CLOCK_PRIOR_SIGMA] * ob.clock_boards(model)]
     if not math.isfinite(sigma[ob.COMPLIANCE]):
         sigma[ob.COMPLIANCE] = COMPLIANCE_PRIOR_RELATIVE * kappa0
     return mean, sigma
@@ -271,15 +287,15 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=PRIOR_SIGMA,
     sigma = np.sqrt(np.diag(cov))
     # Combinations of the reported parameters the data leave at their prior: eigenvectors of
     # their prior-whitened posterior covariance whose σ is still a large fraction of the prior's.
-    rep = REPORTED
+    rep = reported(model)
     white = cov[np.ix_(rep, rep)] * np.outer(w[rep], w[rep])
     vals, vecs = np.linalg.eigh(white)
     unobserved = []
     for k in range(len(rep)):
         if math.sqrt(max(vals[k], 0.0)) > UNOBSERVED_RATIO:
-            v = np.zeros(ob.N_PARAMS)
+            v = np.zeros(theta.size)
             v[rep] = vecs[:, k]
-            unobserved.append(_describe(v))
+            unobserved.append(_describe(v, ob.parameter_names(model)))
     unobserved = tuple(unobserved)
     n_meas = 2 * len(measurements)
     rms = math.sqrt(float(r[:n_meas] @ r[:n_meas]) / n_meas)

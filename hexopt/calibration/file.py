@@ -19,6 +19,11 @@ TOML, units in the keys (the model file's conventions). The layout ``hexopt cali
 
     [identity]                         # optional: the robot it was made on
     imu_self_test = [0xF7, 0x95, 0x64, 0x21]   # MPU-6050 SELF_TEST_X/Y/Z/A (0x0D-0x10)
+    maestro_serial_number = "00123456"         # the Maestro's USB serial number (a USB port only)
+
+    [controller]                       # optional: the PCA9685 boards' clocks, board 0 first
+    clock_factor = [1.045130]          # its oscillator / the model's oscillator_hz
+    clock_factor_sigma = [0.005930]
 
     [joints.LF.knee]                   # one table per calibrated joint: [joints.<leg>.<joint>]
     gain = 1.012                       # actual / nominal angle change
@@ -82,7 +87,7 @@ _ENTRY_KEYS = (("gain", "gain", (0.8, 1.25), 1.0, "{:.6f}"),
 _V1_KNEE_TABLES = ("knee_gain", "knee_gain_sigma", "knee_offset_deg", "knee_offset_sigma_deg")
 #: :class:`Calibration`'s per-leg knee arguments, in the order of :data:`_ENTRY_KEYS`.
 _KNEE_ARGUMENTS = ("knee_gain", "knee_gain_sigma", "knee_offset", "knee_offset_sigma")
-_TOP_KEYS = ("format_version", "model_sha256", "model_name", "date", "method", "temperature_C",
+_TOP_KEYS = ("format_version", "model_sha256", "model_name", "date", "method", "temperature_C", "controller",
              "imu", "identity", "joints", "load", "unobserved")
 _IMU_KEYS = ("level_roll_deg", "level_pitch_deg", "level_roll_sigma_deg", "level_pitch_sigma_deg",
              "tilt_sensitivity", "accel_scale", "accel_scale_sigma", "accel_scale_tilt_deg")
@@ -220,18 +225,30 @@ class Calibration:
     #: The MPU-6050's factory self-test trim read at calibration time, the 4 bytes of its
     #: SELF_TEST_X … SELF_TEST_A registers (``[identity] imu_self_test``); None without it.
     imu_self_test: tuple[int, int, int, int] | None = None
+    #: The Maestro's USB serial number at calibration time (``[identity] maestro_serial_number``,
+    #: :func:`hexopt.servo.maestro.usb_serial_number`); None without it: a pty (the twin), a
+    #: port that is no USB device, or PCA9685 boards.
+    maestro_serial_number: str | None = None
+    #: Each PCA9685 board's clock as calibrated: its oscillator / the model's ``oscillator_hz``,
+    #: board 0 first (``[controller] clock_factor``); None without it (a Maestro, an older file).
+    clock_factor: tuple[float, ...] | None = None
+    #: Their 1σ (``[controller] clock_factor_sigma``).
+    clock_factor_sigma: tuple[float, ...] | None = None
 
     def __init__(self, model_sha256, model_name, date, method, temperature_c, imu_level,
                  imu_level_sigma, knee_gain=None, knee_gain_sigma=None, knee_offset=None,
                  knee_offset_sigma=None, unobserved=(), knee_compliance=None, com_xy=None,
-                 imu_tilt_sensitivity=None, *, joints=None, accel_scale=None, imu_self_test=None):
+                 imu_tilt_sensitivity=None, *, joints=None, accel_scale=None, imu_self_test=None,
+                 maestro_serial_number=None, clock_factor=None, clock_factor_sigma=None):
         entries = _joint_entries(joints, (knee_gain, knee_gain_sigma, knee_offset, knee_offset_sigma))
         values = dict(model_sha256=model_sha256, model_name=model_name, date=date, method=method,
                       temperature_c=temperature_c, imu_level=imu_level, imu_level_sigma=imu_level_sigma,
                       joints=entries, unobserved=tuple(unobserved), knee_compliance=knee_compliance,
                       com_xy=com_xy, imu_tilt_sensitivity=imu_tilt_sensitivity,
                       accel_scale=None if accel_scale is None else tuple(float(v) for v in accel_scale),
-                      imu_self_test=None if imu_self_test is None else tuple(int(v) for v in imu_self_test))
+                      imu_self_test=None if imu_self_test is None else tuple(int(v) for v in imu_self_test),
+                      maestro_serial_number=None if maestro_serial_number is None else str(maestro_serial_number),
+                      **_clock_values(clock_factor, clock_factor_sigma))
         for k, v in values.items():
             object.__setattr__(self, k, v)
 
@@ -357,8 +374,17 @@ class Calibration:
         hexes = (lambda bs: " ".join(f"0x{b:02X}" for b in bs))  # noqa: E731
         return (f"the calibration was made on another robot: IMU self-test trim (0x0D-0x10) "
                 f"{hexes(imu_self_test)} differs from the calibration's {hexes(self.imu_self_test)}: "
-                f"its corrections describe that robot, not this one (its |a| is not used to check the "
-                f"accelerometer's; calibrate this robot: hexopt calibrate)")
+                f"its corrections describe that robot, not this one (calibrate this robot: hexopt calibrate)")
+
+    def maestro_note(self, serial_number) -> str | None:
+        """The warning when the Maestro on the run's port (its USB serial number) is not the
+        one the calibration was made with; None when they match or either is unknown."""
+        if self.maestro_serial_number is None or serial_number is None or serial_number == self.maestro_serial_number:
+            return None
+        return (f"the calibration was made with another Maestro: USB serial number {serial_number} "
+                f"differs from the calibration's {self.maestro_serial_number}: another robot, or its "
+                f"controller was swapped (the corrections are for the servos and IMU calibrated; if "
+                f"this is another robot, calibrate it: hexopt calibrate)")
 
     # -- file -------------------------------------------------------------------------------
 
@@ -379,8 +405,8 @@ class Calibration:
                *([] if self.accel_scale is None else [
                    f"accel_scale = {self.accel_scale[0]:.6f}\n", f"accel_scale_sigma = {self.accel_scale[1]:.6f}\n",
                    f"accel_scale_tilt_deg = {deg(self.accel_scale[2]):.4f}\n"]),
-               *([] if self.imu_self_test is None else [
-                   "\n[identity]\n", "imu_self_test = [" + ", ".join(f"0x{b:02X}" for b in self.imu_self_test) + "]\n"]),
+               *_identity_table(self.imu_self_test, self.maestro_serial_number),
+               *_controller_table(self.clock_factor, self.clock_factor_sigma),
                *_joint_tables(self.joints),
                *([] if self.knee_compliance is None or self.com_xy is None else [
                    "\n[load]\n", f"knee_compliance_rad_per_m = {self.knee_compliance:.6f}\n",
@@ -395,6 +421,67 @@ class Calibration:
             Path(path).write_text(self.to_toml(), encoding="utf-8")
         except OSError as exc:
             raise CalibrationFileError(f"cannot write the calibration {path}: {exc.strerror}") from None
+
+
+def _clock_values(factor, sigma) -> dict:
+    """``clock_factor`` and ``clock_factor_sigma`` as tuples of floats, both or neither."""
+    if (factor is None) != (sigma is None) or (factor is not None and len(factor) != len(sigma)):
+        raise ValueError(f"clock_factor {factor!r} and clock_factor_sigma {sigma!r}: one value of each per board")
+    as_tuple = (lambda v: None if v is None else tuple(float(x) for x in v))  # noqa: E731
+    return {"clock_factor": as_tuple(factor), "clock_factor_sigma": as_tuple(sigma)}
+
+
+def _controller_table(factor, sigma) -> list[str]:
+    """``[controller]``'s lines: the PCA9685 boards' clocks (none without them)."""
+    if factor is None:
+        return []
+    row = (lambda v: "[" + ", ".join(f"{x:.6f}" for x in v) + "]")  # noqa: E731
+    return ["\n[controller]\n", "# clock_factor: each PCA9685 board's oscillator / the model's oscillator_hz\n",
+            f"clock_factor = {row(factor)}\n", f"clock_factor_sigma = {row(sigma)}\n"]
+
+
+#: ``[controller]``'s keys: (key, range of each value).
+_CLOCK_KEYS = (("clock_factor", (0.8, 1.2)), ("clock_factor_sigma", (0.0, 0.1)))
+
+
+def _controller(path, doc, model) -> dict:
+    """``[controller]`` (optional): ``clock_factor`` and ``clock_factor_sigma``, one number per
+    PCA9685 board of ``model``, both or neither."""
+    t = doc.get("controller")
+    if t is None:
+        return {}
+    if not isinstance(t, dict):
+        raise CalibrationFileError(f"{path}: [controller] must be a table")
+    keys = [k for k, _ in _CLOCK_KEYS]
+    unknown = sorted(set(t) - set(keys))
+    if unknown:
+        raise CalibrationFileError(f"{path}: controller.{unknown[0]}: unknown key (known: {', '.join(keys)})")
+    c = getattr(model, "controller", None)
+    boards = c.boards if getattr(c, "kind", None) == "pca9685" else 0
+    out = {}
+    for key, (lo, hi) in _CLOCK_KEYS:
+        v = t.get(key)
+        if not boards:
+            raise CalibrationFileError(f"{path}: controller.{key}: model {model.name!r} has no PCA9685 "
+                                       f"boards (its controller is a {getattr(c, 'kind', 'maestro')})")
+        if not (isinstance(v, list) and len(v) == boards):
+            raise CalibrationFileError(f"{path}: controller.{key}: expected {boards} number(s), one per "
+                                       f"PCA9685 board of model {model.name!r}, got {v!r}")
+        values = tuple(_number(path, {key: x}, key, "controller.") for x in v)
+        bad = next((x for x in values if not lo <= x <= hi), None)
+        if bad is not None:
+            raise CalibrationFileError(f"{path}: controller.{key} = {bad} is outside [{lo:g}, {hi:g}]")
+        out[key] = values
+    return out
+
+
+def _identity_table(imu_self_test, maestro_serial_number) -> list[str]:
+    """``[identity]``'s lines (none when nothing identifies the robot)."""
+    out = [] if imu_self_test is None else [
+        "imu_self_test = [" + ", ".join(f"0x{b:02X}" for b in imu_self_test) + "]\n"]
+    if maestro_serial_number is not None:
+        out.append(f"maestro_serial_number = {_string(maestro_serial_number)}\n")
+    return ["\n[identity]\n", *out] if out else []
 
 
 def _corrected_joint(leg, joint: str, c: JointCorrection):
@@ -606,24 +693,38 @@ def _accel_scale(path, imu: dict):
     return out[0], out[1], math.radians(out[2])
 
 
+#: ``[identity]``'s keys (each optional).
+_IDENTITY_KEYS = ("imu_self_test", "maestro_serial_number")
+#: A USB string descriptor holds at most 126 characters (USB 2.0 §9.6.7: bLength ≤ 255).
+_SERIAL_NUMBER_MAX = 126
+
+
 def _identity(path, doc) -> dict:
-    """``[identity]`` (optional): ``imu_self_test``, the 4 self-test bytes, each 0…255."""
+    """``[identity]`` (optional): ``imu_self_test``, the 4 self-test bytes, each 0…255;
+    ``maestro_serial_number``, the Maestro's USB serial number (1–126 printable characters)."""
     t = doc.get("identity")
     if t is None:
         return {}
     if not isinstance(t, dict):
         raise CalibrationFileError(f"{path}: [identity] must be a table")
-    unknown = sorted(set(t) - {"imu_self_test"})
+    unknown = sorted(set(t) - set(_IDENTITY_KEYS))
     if unknown:
-        raise CalibrationFileError(f"{path}: identity.{unknown[0]}: unknown key (known: imu_self_test)")
+        raise CalibrationFileError(f"{path}: identity.{unknown[0]}: unknown key (known: {', '.join(_IDENTITY_KEYS)})")
+    out = {}
     v = t.get("imu_self_test")
-    if v is None:
-        return {}
-    if not (isinstance(v, list) and len(v) == 4
-            and all(isinstance(b, int) and not isinstance(b, bool) and 0 <= b <= 255 for b in v)):
-        raise CalibrationFileError(f"{path}: identity.imu_self_test: expected 4 bytes (whole numbers "
-                                   f"0-255, SELF_TEST_X/Y/Z/A), got {v!r}")
-    return {"imu_self_test": tuple(v)}
+    if v is not None:
+        if not (isinstance(v, list) and len(v) == 4
+                and all(isinstance(b, int) and not isinstance(b, bool) and 0 <= b <= 255 for b in v)):
+            raise CalibrationFileError(f"{path}: identity.imu_self_test: expected 4 bytes (whole numbers "
+                                       f"0-255, SELF_TEST_X/Y/Z/A), got {v!r}")
+        out["imu_self_test"] = tuple(v)
+    v = t.get("maestro_serial_number")
+    if v is not None:
+        if not (isinstance(v, str) and 0 < len(v) <= _SERIAL_NUMBER_MAX and v.isprintable()):
+            raise CalibrationFileError(f"{path}: identity.maestro_serial_number: expected the Maestro's USB "
+                                       f"serial number (1-{_SERIAL_NUMBER_MAX} printable characters), got {v!r}")
+        out["maestro_serial_number"] = v
+    return out
 
 
 def _imu_level(path, imu: dict) -> dict:
@@ -679,6 +780,7 @@ def read(path, model, text: str | None = None) -> Calibration:
         **_imu_level(path, imu),
         joints=(_v1_joints if version == 1 else _v2_joints)(path, doc, model),
         unobserved=_unobserved(path, doc), imu_tilt_sensitivity=_tilt_sensitivity(path, imu),
-        accel_scale=_accel_scale(path, imu), **_load(path, doc), **_identity(path, doc))
+        accel_scale=_accel_scale(path, imu), **_load(path, doc), **_identity(path, doc),
+        **_controller(path, doc, model))
     cal.check_model(model, path)
     return cal

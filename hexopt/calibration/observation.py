@@ -42,7 +42,23 @@ tilt as a common change of the knee gains does.
 Parameter layout (:data:`PARAMETERS`): level reference (2), knee gains (6), knee offsets (6),
 floor slope (2), compliance (1), centre of mass (2), IMU tilt sensitivity (4: E row-major,
 roll from roll, roll from pitch, pitch from roll, pitch from pitch), foot height errors (6, m),
-linkage errors (6 × :data:`N_LINK`, m), the stand's slope (2), the plate's tilt (2).
+linkage errors (6 × :data:`N_LINK`, m), the stand's slope (2), the plate's tilt (2); then, for a
+model whose servos are on PCA9685 boards, each board's clock error (:func:`parameter_names`).
+
+The boards' clocks (a ``kind = "pca9685"`` controller). A board whose oscillator runs at
+``(1 + e_b)`` times the model's ``oscillator_hz`` emits every pulse the host asks for as
+``p / (1 + e_b)`` (the host counts in its idea of the period): the whole pulse shrinks, not its
+deviation from neutral, so each servo on the board gets an angle offset of
+``−N e_b / ((1 + e_b) d u)`` (N its neutral pulse, d u its signed µs per rad: 1500 µs at
+573 µs/rad is −1.43° per % of clock) and a gain of ``1 / (1 + e_b)``
+(:func:`commanded_through_clock`); the knees' own gains and offsets act on that. What the tilt
+measurements can tell of ``e_b``: its gain is common to the board's servos, which tilt cannot
+tell from a common knee gain nor from the accelerometer's tilt sensitivity E; its offset adds to
+each knee's own, so only their prior (each knee's own offset independent, ±2°, where the clock
+moves every knee by the same pulse) separates the two; the hips' offset swings every foot by
+about the same amount along the body, which moves the foot plane hardly at all. So ``e_b`` is
+found from the pattern of the knee offsets, to about 0.6 % (docs/calibration.md): enough for
+the pulse limits, while the knees' corrections keep what it leaves (they are fitted with it).
 """
 
 from __future__ import annotations
@@ -87,13 +103,52 @@ PARAMETERS = PARAMETERS + ("stand_slope_x", "stand_slope_y", "plate_tilt_x", "pl
 N_PARAMS = len(PARAMETERS)
 STAND_SLOPE = slice(LINK.stop, LINK.stop + 2)
 PLATE = slice(LINK.stop + 2, LINK.stop + 4)
+#: A PCA9685 model's board ``b`` has its clock error ``e_b`` at ``CLOCK + b`` (after the
+#: :data:`N_PARAMS` parameters every model has); a Maestro model has none.
+CLOCK = N_PARAMS
 
 
-def nominal_parameters() -> list[float]:
+def clock_boards(model) -> int:
+    """How many boards' clocks the fit has for ``model``: its PCA9685 boards, 0 for any other
+    controller (a Maestro runs on a crystal)."""
+    c = getattr(model, "controller", None)
+    return c.boards if getattr(c, "kind", None) == "pca9685" else 0
+
+
+def parameter_names(model) -> tuple[str, ...]:
+    """The names of ``model``'s parameter vector: :data:`PARAMETERS`, then ``clock_error_<b>``
+    per PCA9685 board."""
+    return PARAMETERS + tuple(f"clock_error_{b}" for b in range(clock_boards(model)))
+
+
+def board_of(model, servo) -> int | None:
+    """The PCA9685 board ``servo`` (a :class:`hexopt.robot.servo.ServoCalibration`) is on, None
+    on a controller without a clock term."""
+    if not clock_boards(model):
+        return None
+    return model.controller.board_output(servo.channel)[0]
+
+
+def commanded_through_clock(model, servo, angle, theta):
+    """The angle, by ``servo``'s nominal calibration, of the pulse it really gets when commanded
+    to ``angle`` (rad) through its board's clock ``theta[CLOCK + b]``: the pulse
+    ``p = N + d u (angle − n)`` is emitted as ``p / (1 + e)``. ``angle`` itself on a Maestro, or
+    when ``theta`` has no entry for the board (a perfect clock)."""
+    b = board_of(model, servo)
+    if b is None or len(theta) <= CLOCK + b:
+        return angle
+    e = theta[CLOCK + b]
+    n = servo.neutral_angle
+    return n + ((angle - n) - servo.neutral_us * e / (servo.direction * servo.us_per_rad)) / (1.0 + e)
+
+
+def nominal_parameters(model=None) -> list[float]:
     """The robot as drawn on a level floor: no reference offset, unit gains, zero offsets, rigid
-    servos, the centre of mass at the body origin."""
+    servos, the centre of mass at the body origin (with ``model``: and each PCA9685 board's clock
+    at its nominal frequency)."""
     return ([0.0, 0.0] + [1.0] * N_LEGS + [0.0] * N_LEGS + [0.0, 0.0, 0.0, 0.0, 0.0]
-            + [0.0] * 4 + [0.0] * N_LEGS + [0.0] * (N_LEGS * N_LINK) + [0.0] * 4)
+            + [0.0] * 4 + [0.0] * N_LEGS + [0.0] * (N_LEGS * N_LINK) + [0.0] * 4
+            + [0.0] * (0 if model is None else clock_boards(model)))
 
 
 def linkage_as_cut(link, d):
@@ -132,12 +187,21 @@ def tip_height_sensitivity(link, side: int, hip_position, knee: float, hip: floa
 
 
 def actual_knees(model, knees, theta):
-    """θ_a,i = n_i + o_i + g_i (θ_i − n_i), n_i the knee servo's neutral angle (rad)."""
+    """θ_a,i = n_i + o_i + g_i (θ_i − n_i), n_i the knee servo's neutral angle (rad), θ_i the
+    commanded knee through its board's clock (:func:`commanded_through_clock`; as commanded on
+    a Maestro)."""
     out = []
     for i, leg in enumerate(model.legs):
         n = leg.knee_servo.neutral_angle
-        out.append(n + theta[OFFSET.start + i] + theta[GAIN.start + i] * (knees[i] - n))
+        k = commanded_through_clock(model, leg.knee_servo, knees[i], theta)
+        out.append(n + theta[OFFSET.start + i] + theta[GAIN.start + i] * (k - n))
     return out
+
+
+def actual_hips(model, hips, theta):
+    """The hips as they stand: as commanded, through their boards' clocks
+    (:func:`commanded_through_clock`; the hips' own errors are not in the fit)."""
+    return [commanded_through_clock(model, leg.hip_servo, hips[i], theta) for i, leg in enumerate(model.legs)]
 
 
 def rotate_z_to(nrm, u):
@@ -192,23 +256,23 @@ def predicted_reading(model, knees, hips, heading: float, theta, support=None):
     """(roll, pitch), rad: what the IMU reads with the knees commanded to ``knees`` (the
     nominal calibration's angles, rad), hips ``hips``, the robot at ``heading`` on the spot.
 
-    ``theta`` is the parameter vector (:data:`PARAMETERS`), floats or a CasADi symbol;
+    ``theta`` is the parameter vector (:func:`parameter_names`), floats or a CasADi symbol;
     ``support`` (6 bools, default all) says which feet stand on the floor (the plane is fitted
     through those).
     """
-    ka = actual_knees(model, knees, theta)
+    ka, ha = actual_knees(model, knees, theta), actual_hips(model, hips, theta)
     support = [True] * N_LEGS if support is None else support
     link = model.linkage
     tips, weights = [], []
     for i, leg in enumerate(model.legs):
         if support[i]:
-            tip = kin.foot_position_expr(link, leg.side, leg.hip_position, ka[i], hips[i])
+            tip = kin.foot_position_expr(link, leg.side, leg.hip_position, ka[i], ha[i])
             sens = tip_height_sensitivity(link, leg.side, leg.hip_position, float(knees[i]), float(hips[i]))
             dz = theta[FOOT_HEIGHT.start + i]
             for k, s_k in enumerate(sens):
                 dz = dz + s_k * theta[LINK.start + N_LINK * i + k]
             tips.append((tip[0], tip[1], tip[2] + dz))
-            weights.append(foot_weight(link, leg, ka[i], hips[i]))
+            weights.append(foot_weight(link, leg, ka[i], ha[i]))
     kappa = theta[COMPLIANCE]
     load = (kappa, kappa * theta[COM.start], kappa * theta[COM.start + 1])
     up_b = rotate_z_to(plane_normal(tips, weights, load), floor_up(theta, heading))

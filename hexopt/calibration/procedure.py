@@ -13,7 +13,9 @@ bias, then for each planned pose: command it
 over (a Maestro's moving flag; a controller without one, a PCA9685: the end of the host's ramp,
 :mod:`hexopt.loop.commander`), wait :data:`SETTLE_S` and until the IMU says still, then average the
 accelerometer for :data:`MEASURE_S` into the paper's (roll, pitch) of the raw IMU reading and
-its standard error. The die temperature is recorded throughout.
+its standard error. The die temperature is recorded throughout. On PCA9685 boards, whose clock
+is what is being calibrated, the plan and every command stay inside the pulse limits shrunk by
+the clock's ±5 % (:func:`hexopt.calibration.clock.clock_limited`).
 
 Needs NumPy only (no CasADi): on the robot the measurements can be fitted there (central
 differences) or saved with ``--json`` and fitted elsewhere.
@@ -111,7 +113,14 @@ class Calibrator:
                  settle_s: float = SETTLE_S, recording: Recording | None = None):
         self.model, self.imu, self.maestro, self.servo_map = model, imu, maestro, servo_map
         self.now, self.sleep = now, sleep
-        self.poses = pl.plan(model) if poses is None else poses
+        #: The model with the pulse limits PCA9685 boards' clocks allow (the model otherwise):
+        #: what the plan and every command stay inside.
+        self.limits = self._clock_limits(model, maestro)
+        if self.limits is not model:
+            from hexopt.servo import ServoMap
+
+            self.servo_map = ServoMap(self.limits)
+        self.poses = pl.plan(self.limits) if poses is None else poses
         self.measure_n = max(20, round(measure_s * imu.sample_rate_hz))
         self.level_measure_n = max(20, round(level_measure_s * imu.sample_rate_hz))
         self.settle_s = settle_s
@@ -120,6 +129,19 @@ class Calibrator:
         self._held = None  # the knees last commanded (None: unknown, the robot's own stance)
         self.can = capabilities(maestro)
         self._held_us = None  # the pulses last sent, µs, for the host's ramp (None: not yet)
+
+    @staticmethod
+    def _clock_limits(model, servo):
+        """``model`` with its pulse limits shrunk by how far the driver's clocks may be off
+        (:func:`hexopt.calibration.clock.clock_limited`: the clock is what is being calibrated,
+        so ±5 % of it; ``hexopt calibrate`` prints what that cuts, :func:`~hexopt.calibration.clock.run_note`);
+        ``model`` itself for a controller without a clock."""
+        from hexopt.calibration import clock
+
+        tolerance = getattr(servo, "clock_tolerance", None)
+        if tolerance is None or not clock.is_pca9685(model):
+            return model
+        return clock.clock_limited(model, tolerance, servo.oscillator_hz)[0]
 
     def _command(self, knees, hips, *, arrive: bool = True) -> None:
         """Go to a pose in steps of at most :data:`MAX_STEP` of knee (all knees together, so the
@@ -242,7 +264,7 @@ class Calibrator:
                 if self.now() > deadline:
                     raise
         for k, pose in enumerate(self.poses):
-            below = np.maximum(pose.knees - APPROACH, [self.model.knee_limits(n)[0] for n in self.model.leg_names])
+            below = np.maximum(pose.knees - APPROACH, [self.limits.knee_limits(n)[0] for n in self.model.leg_names])
             self._command(below, pose.hips, arrive=False)
             self._command(pose.knees, pose.hips)
             n = self.level_measure_n if pose.is_level_reference else self.measure_n

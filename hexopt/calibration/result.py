@@ -9,6 +9,7 @@ import numpy as np
 
 from hexopt.calibration import observation as ob
 from hexopt.calibration.estimate import Estimate
+from hexopt.calibration.clock import fitted_clock
 from hexopt.calibration.file import Calibration, level_up_imu
 
 
@@ -32,10 +33,12 @@ def accel_scale_from(magnitudes, imu_level) -> tuple[float, float, float] | None
 
 
 def calibration_from(model, est: Estimate, *, temperature_c: float, method: str,
-                     magnitudes=None, imu_self_test=None) -> Calibration:
+                     magnitudes=None, imu_self_test=None, maestro_serial_number=None) -> Calibration:
     """The :class:`Calibration` of a fit; with the recording's ``magnitudes``, the
     accelerometer's scale too (:func:`accel_scale_from`); with ``imu_self_test`` (the IMU's 4
-    self-test bytes, :meth:`hexopt.imu.MPU6050.read_self_test`), the robot's identity."""
+    self-test bytes, :meth:`hexopt.imu.MPU6050.read_self_test`) and ``maestro_serial_number``
+    (the Maestro's USB serial number, :meth:`hexopt.servo.Maestro.usb_serial_number`), the
+    robot's identity."""
     legs = model.leg_names
     th, sg = est.theta, est.sigma
     level = (float(th[ob.LEVEL][0]), float(th[ob.LEVEL][1]))
@@ -44,6 +47,7 @@ def calibration_from(model, est: Estimate, *, temperature_c: float, method: str,
         date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), method=method,
         temperature_c=float(temperature_c),
         imu_level=level, accel_scale=accel_scale_from(magnitudes, level), imu_self_test=imu_self_test,
+        maestro_serial_number=maestro_serial_number,
         imu_level_sigma=(float(sg[ob.LEVEL][0]), float(sg[ob.LEVEL][1])),
         knee_gain={n: float(v) for n, v in zip(legs, th[ob.GAIN])},
         knee_gain_sigma={n: float(v) for n, v in zip(legs, sg[ob.GAIN])},
@@ -51,7 +55,7 @@ def calibration_from(model, est: Estimate, *, temperature_c: float, method: str,
         knee_offset_sigma={n: float(v) for n, v in zip(legs, sg[ob.OFFSET])},
         unobserved=est.unobserved,
         knee_compliance=float(th[ob.COMPLIANCE]), com_xy=(float(th[ob.COM][0]), float(th[ob.COM][1])),
-        imu_tilt_sensitivity=tuple(float(v) for v in th[ob.IMU_SCALE]))
+        imu_tilt_sensitivity=tuple(float(v) for v in th[ob.IMU_SCALE]), **fitted_clock(model, th, sg))
 
 
 def report(cal: Calibration, *, truth: dict | None = None, extra: dict | None = None) -> dict:
@@ -68,6 +72,9 @@ def report(cal: Calibration, *, truth: dict | None = None, extra: dict | None = 
            "estimate": block(cal.imu_level, cal.knee_gain, cal.knee_offset),
            "uncertainty": block(cal.imu_level_sigma, cal.knee_gain_sigma, cal.knee_offset_sigma),
            "unobserved": list(cal.unobserved), "temperature_C": cal.temperature_c}
+    if cal.clock_factor is not None:  # PCA9685 boards: each one's oscillator / the model's
+        out["estimate"]["clock_factor"] = list(cal.clock_factor)
+        out["uncertainty"]["clock_factor"] = list(cal.clock_factor_sigma)
     if truth is not None:
         out["truth"] = truth
     out.update(extra or {})

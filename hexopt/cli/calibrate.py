@@ -37,14 +37,36 @@ def add_calibrate_parser(sub) -> None:
     p.set_defaults(func=run_calibrate)
 
 
-def _fit_and_write(model, recording, args, *, truth=None, extra=None, imu_self_test=None) -> int:
+def usb_serial_number(servo) -> str | None:
+    """The servo controller's USB serial number (a Maestro on a USB port:
+    :meth:`hexopt.servo.Maestro.usb_serial_number`); None for PCA9685 boards, a pty or a UART."""
+    read = getattr(servo, "usb_serial_number", None)
+    return read() if callable(read) else None
+
+
+def _identity_line(cal, servo_kind: str) -> str:
+    """What the file stores of the robot's identity, for the builder."""
+    trim = "none" if cal.imu_self_test is None else " ".join(f"0x{b:02X}" for b in cal.imu_self_test)
+    line = f"robot identity: IMU self-test trim {trim}"
+    if servo_kind == "maestro":
+        line += (f"; Maestro USB serial number {cal.maestro_serial_number}" if cal.maestro_serial_number
+                 else "; Maestro USB serial number none (the port is no USB device: a pty or a UART)")
+    return line
+
+
+def _fit_and_write(model, recording, args, *, truth=None, extra=None, imu_self_test=None,
+                   maestro_serial_number=None) -> int:
     from hexopt.calibration.estimate import METHOD, estimate
     from hexopt.calibration.result import calibration_from, report
 
     est = estimate(model, recording.measurements)
     cal = calibration_from(model, est, temperature_c=recording.temperature_c, method=METHOD,
-                           magnitudes=recording.magnitudes, imu_self_test=imu_self_test)
+                           magnitudes=recording.magnitudes, imu_self_test=imu_self_test,
+                           maestro_serial_number=maestro_serial_number)
     cal.write(args.output)
+    from hexopt.cli.robot import is_pca9685
+
+    print(_identity_line(cal, "pca9685" if is_pca9685(model) else "maestro"))
     deg = math.degrees
     print(f"IMU level reference: roll {deg(cal.imu_level[0]):+.4f} pitch {deg(cal.imu_level[1]):+.4f} deg "
           f"(1 sigma {deg(cal.imu_level_sigma[0]):.4f} / {deg(cal.imu_level_sigma[1]):.4f})")
@@ -54,6 +76,10 @@ def _fit_and_write(model, recording, args, *, truth=None, extra=None, imu_self_t
     for leg in model.leg_names:
         print(f"{leg}.knee: gain {cal.knee_gain[leg]:.4f} +- {cal.knee_gain_sigma[leg]:.4f}, offset "
               f"{deg(cal.knee_offset[leg]):+.3f} +- {deg(cal.knee_offset_sigma[leg]):.3f} deg")
+    for b, (k, sk) in enumerate(zip(cal.clock_factor or (), cal.clock_factor_sigma or ())):
+        print(f"PCA9685 board {b} (0x{model.controller.addresses[b]:02X}): clock factor {k:.4f} +- {sk:.4f} "
+              f"({k * model.controller.oscillator_hz / 1e6:.3f} MHz against the model's "
+              f"{model.controller.oscillator_hz / 1e6:g} MHz)")
     for combo in cal.unobserved:
         print(f"not observed by these measurements (left at its prior): {combo}")
     print(f"fit: {len(recording.measurements)} poses, rms residual {est.rms_residual:.2f} sigma, "
@@ -85,6 +111,11 @@ def run_calibrate(args) -> int:
     from hexopt.cli.robot import check_robot_arguments
 
     check_robot_arguments(args, model, "hexopt calibrate")
+    from hexopt.calibration.clock import run_note
+
+    note = run_note(model)  # PCA9685 boards: the plan stays inside what their clocks allow
+    if note:
+        print(f"note: {note}")
     if args.sim:
         require_simulator("hexopt calibrate --sim")
         from hexopt.sim.calibrate import calibrate_on_twin
@@ -95,7 +126,8 @@ def run_calibrate(args) -> int:
               f"in {run.sim_time_s:.1f} s of simulated time")
         return _fit_and_write(model, run.recording, args, truth=run.truth,
                               extra={"sim_time_s": run.sim_time_s, "build_seed": args.build_seed,
-                                     "ideal": args.ideal}, imu_self_test=run.imu_self_test)
+                                     "ideal": args.ideal}, imu_self_test=run.imu_self_test,
+                              maestro_serial_number=run.maestro_serial_number)
     from hexopt.calibration.procedure import Calibrator
     from hexopt.cli.robot import open_robot
     from hexopt.clock import RealClock
@@ -104,6 +136,7 @@ def run_calibrate(args) -> int:
     clock = RealClock()
     with open_robot(args, model=model) as robot:  # PCA9685 boards: opened at rest
         self_test = robot.imu.read_self_test()  # the IMU's fingerprint: [identity]
+        serial_number = usb_serial_number(robot.maestro)  # the Maestro's, on a USB port
         cal = Calibrator(model, robot.imu, robot.maestro, ServoMap(model), now=clock.now, sleep=clock.sleep)
         _prompt("Power the robot and let the IMU warm up for a few minutes (the die temperature "
                 "is recorded). Keep clear of the legs.")
@@ -124,4 +157,4 @@ def run_calibrate(args) -> int:
                         f"the same spot (mark where its feet stand before turning).")
 
         recording = cal.run(turn)
-    return _fit_and_write(model, recording, args, imu_self_test=self_test)
+    return _fit_and_write(model, recording, args, imu_self_test=self_test, maestro_serial_number=serial_number)

@@ -185,8 +185,12 @@ def _config(args):
 def _check_solver(model, method: str) -> None:
     """Fail early (before anything moves) when the compiled solver is missing or stale."""
     if method == "compiled":
-        from hexopt.compiled.runtime import load
+        from hexopt.robot.leg_kinds import SERIAL_3DOF
 
+        if model.leg_kind == SERIAL_3DOF:
+            from hexopt.compiled.serial_runtime import load
+        else:
+            from hexopt.compiled.runtime import load
         load(model)
 
 
@@ -278,7 +282,6 @@ def _level(args, log_path) -> _Run:
     still leaves a complete record (:func:`hexopt.record.record_early_end`)."""
     from hexopt.errors import HexoptError
     from hexopt.record import RunLog, record_early_end
-    from hexopt.robot.leg_kinds import require_rod_linkage
     from hexopt.robot.model import load_model
 
     from hexopt.runner import LevelSummary
@@ -287,7 +290,6 @@ def _level(args, log_path) -> _Run:
     summary, log = LevelSummary(calibration=args.calibration), None
     try:
         model = load_model(args.model or default_model())
-        require_rod_linkage(model, "hexopt level")  # the NLP and the twin are 2-DOF so far
         from hexopt.cli.robot import check_robot_arguments
 
         check_robot_arguments(args, model, "hexopt level")  # --port or a PCA9685's bus
@@ -297,6 +299,7 @@ def _level(args, log_path) -> _Run:
         if args.mcap:
             log.sinks.append(_mcap_sink(args, model))
         _check_solver(model, args.method)
+        _check_leg_kind(args, model)
         plan = _reposition_plan(model, args.method) if args.reposition else None
         cal = _read_calibration(args, model)
         if args.sim:
@@ -342,7 +345,12 @@ def _read_calibration(args, model):
         print(f"calibration: {args.calibration} ({cal.method[:40]}..., {cal.date}, "
               f"IMU at {cal.temperature_c:.1f} C)")
     if cal is None and not (args.sim and args.ideal):
-        print(uncalibrated_note(args))
+        print(uncalibrated_note(args, model))
+    from hexopt.calibration.clock import run_note
+
+    note = run_note(model, cal)  # PCA9685 boards: how far inside the pulse limits their clocks keep
+    if note:
+        print(f"note: {note}")
     return cal
 
 
@@ -367,9 +375,27 @@ def _run_twin(args, model, config, log, log_path, cal, plan=None) -> _Run:
                 tuple(run.faults), run.video, run.truth)
 
 
-def uncalibrated_note(args) -> str:
+def _check_leg_kind(args, model) -> None:
+    """What a serial-3dof robot cannot do yet, refused before anything moves (one line each);
+    hold mode and calibration files are refused by the session itself."""
+    from hexopt.robot.leg_kinds import SERIAL_3DOF, LegKindError
+
+    if model.leg_kind == SERIAL_3DOF and args.reposition:
+        raise LegKindError(f"{model.leg_kind} legs: not yet supported by hexopt level --reposition "
+                           f"(stepping the feet to new places; `hexopt envelope --reposition` gives "
+                           f"the places) ({model.path})")
+
+
+def uncalibrated_note(args, model=None) -> str:
     """One line for a run without ``--calibration`` on a robot as built: what that costs and the
-    command that calibrates this robot (the same model, bus and port, or build seed)."""
+    command that calibrates this robot (the same model, bus and port, or build seed); for a
+    serial-3dof robot, that no calibration exists for it yet."""
+    from hexopt.robot.leg_kinds import SERIAL_3DOF
+
+    if model is not None and model.leg_kind == SERIAL_3DOF:
+        return ("note: uncalibrated: the servos and the IMU's level reference are taken as the model "
+                "draws them, which can leave the body degrees off level; `hexopt calibrate` does not "
+                "yet calibrate serial-3dof legs")
     model = "" if args.model is None else f" --model {args.model}"
     if args.sim:
         how = f"hexopt calibrate --sim --build-seed {args.build_seed}{model} -o cal.toml"
@@ -399,7 +425,7 @@ def _run_robot(args, model, config, log, cal=None, plan=None):
     from hexopt.runner import Runner
     from hexopt.servo import ServoMap
 
-    with open_robot(args, model=model) as robot:
+    with open_robot(args, model=model, calibration=cal) as robot:
         print(f"robot: {model.name}, {robot.describe()}")
         if robot.rest_pose:
             print(robot.rest_pose)

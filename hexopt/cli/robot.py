@@ -15,6 +15,7 @@ Every failure is a :class:`~hexopt.errors.HexoptError` naming the device (one
 
 from __future__ import annotations
 
+import errno
 import time
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
@@ -107,9 +108,18 @@ def _open_smbus(number: int):
 
 
 def i2c_bus_error(number: int, exc: OSError) -> str:
-    """The one message for an I²C bus that cannot be opened (every robot command's)."""
-    return (f"cannot open I2C bus {number} (/dev/i2c-{number}): {exc.strerror or exc} "
-            f"(is the bus enabled, and are you in group i2c?)")
+    """The one message for an I²C bus that cannot be opened (every robot command's): no such
+    device node (the bus is not enabled, or has another number), no permission (not in group
+    ``i2c``), or else the system's reason."""
+    head = f"cannot open I2C bus {number} (/dev/i2c-{number}): {exc.strerror or exc}"
+    if exc.errno == errno.ENOENT:
+        return (f"{head}: I2C bus {number} is not enabled, or has another number (`ls /dev/i2c-*` "
+                f"lists the buses; on a Raspberry Pi: sudo raspi-config nonint do_i2c 0, or "
+                f"dtparam=i2c_arm=on in /boot/firmware/config.txt, then reboot)")
+    if exc.errno in (errno.EACCES, errno.EPERM):
+        return (f"{head}: this user may not open it (sudo usermod -aG i2c $USER, then log in again; "
+                f"`groups` lists yours)")
+    return f"{head} (is the bus enabled, and are you in group i2c?)"
 
 
 def open_i2c_bus(number: int, factory=None):
@@ -155,7 +165,7 @@ def robot_locks(port: str | None = None, i2c: tuple | None = None, boards: tuple
 
 
 @contextmanager
-def open_robot(args, *, imu_options=None, bus_factory=None, model=None):
+def open_robot(args, *, imu_options=None, bus_factory=None, model=None, calibration=None):
     """Open the robot's hardware named by ``args`` (``--port``, ``--device-number``,
     ``--i2c-bus``, ``--imu-address``) and yield it as a :class:`Robot`.
 
@@ -172,6 +182,9 @@ def open_robot(args, *, imu_options=None, bus_factory=None, model=None):
         the sleep its tick meter counts).
     bus_factory : callable, optional
         ``bus_factory(number) -> smbus2-like``; default ``smbus2.SMBus``.
+    calibration : hexopt.calibration.file.Calibration, optional
+        The run's calibration: PCA9685 boards are run at its clocks
+        (:func:`hexopt.calibration.clock.driver_clock`; without one, the nominal clock).
 
     Raises
     ------
@@ -188,7 +201,7 @@ def open_robot(args, *, imu_options=None, bus_factory=None, model=None):
         stack.callback(close_quietly, bus)
         imu = MPU6050(bus, address=args.imu_address, bus_id=args.i2c_bus, **(imu_options or {}))
         if boards:
-            servo, rest = _open_boards(model, bus, args.i2c_bus)
+            servo, rest = _open_boards(model, bus, args.i2c_bus, calibration)
             yield Robot(imu=imu, maestro=servo, bus=bus, port=None, i2c_bus=args.i2c_bus, rest_pose=rest)
             return
         maestro = Maestro(args.port, device_number=args.device_number)
@@ -196,14 +209,15 @@ def open_robot(args, *, imu_options=None, bus_factory=None, model=None):
         yield Robot(imu=imu, maestro=maestro, bus=bus, port=args.port, i2c_bus=args.i2c_bus)
 
 
-def _open_boards(model, bus, bus_id):
+def _open_boards(model, bus, bus_id, calibration=None):
     """``model``'s PCA9685 boards on ``bus`` (the IMU's bus object: the driver leaves it open),
     started or adopted, then at rest; returns (the driver, what the rest pose did)."""
+    from hexopt.calibration.clock import driver_clock
     from hexopt.loop.rest_pose import start_at_rest
     from hexopt.servo import ServoMap
     from hexopt.servo.pca9685 import Pca9685
 
     c, servo_map = model.controller, ServoMap.from_model(model)
-    servo = Pca9685(bus, c.addresses, frequency_hz=c.frequency_hz, oscillator_hz=c.oscillator_hz,
-                    channels=servo_map.channels, bus_id=bus_id)
+    servo = Pca9685(bus, c.addresses, frequency_hz=c.frequency_hz, channels=servo_map.channels,
+                    bus_id=bus_id, **driver_clock(model, calibration))
     return servo, start_at_rest(servo, servo_map, model, time.sleep)

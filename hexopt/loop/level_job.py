@@ -9,9 +9,9 @@ import math
 import numpy as np
 
 from hexopt.levelling.leveller import COMMAND, DONE, GIVE_UP
-from hexopt.levelling.response import Expectation, Response, judge, missing_turns
+from hexopt.levelling.response import Expectation, Response, judge
 from hexopt.loop.hold_job import HoldJob
-from hexopt.loop.probe import GIVE_UP_BUDGET_S, probe_knees, probe_order
+from hexopt.loop.probe import GIVE_UP_BUDGET_S
 from hexopt.robot.tilt import tilt_angle
 
 
@@ -62,13 +62,15 @@ class LevelJob:
 
     def __init__(self, session):
         cfg = session.config
+        #: What depends on the legs' kind (:mod:`hexopt.loop.leg_moves`): the session's.
+        self.moves = session.moves
         self.leveller = session.leveller(session.band, cfg.max_iterations)
         self.tracker = ResponseTracker(session.ledger, cfg.damping)
         self.hold = HoldJob() if cfg.hold_s is not None else None
         #: Each knee's missing turn over the run's commands, rad (:func:`missing_turns`): the
         #: give-up probes the likeliest jammed knees first.
         self.suspicion = np.zeros(len(session.model.leg_names))
-        self._move = None  # (knees, hips, up before: body frame, ledger version) of the last command
+        self._move = None  # (pose held, up before: body frame, ledger version) of the last command
 
     def iterations(self) -> int:
         return self.leveller.iterations
@@ -87,7 +89,7 @@ class LevelJob:
             est = m.est
             self._weigh(session, m)
             self.tracker.check(est.up_body, est.stderr_rad)
-            decision = self.leveller.step(est.up_body, session.ledger.knees, session.ledger.hips)
+            decision = self.moves.decide(self.leveller, est.up_body)
             roll, pitch = frame.absolute(decision.roll, decision.pitch)  # the band's: from the target
             s.final_roll_deg, s.final_pitch_deg = math.degrees(roll), math.degrees(pitch)
             if decision.result is not None:
@@ -111,47 +113,40 @@ class LevelJob:
         est, led = m.est, session.ledger
         session.recorder.iteration = decision.iteration
         k = self.tracker.response.damping
-        knees = led.knees + k * (np.asarray(decision.knees, float) - led.knees)
         residual = k * decision.result.residual_tilt + (1 - k) * tilt_angle(est.up_body)
         session.recorder.event("solve", decision.reason + decision.result.note + self.tracker.response.note,
                                roll, pitch)
         self.tracker.expect_turn(est.up_body, residual, est.stderr_rad)
-        self._move = (led.knees.copy(), led.hips.copy(), m.up_body, led.version)
+        self._move = (self.moves.snapshot(), m.up_body, led.version)
         # a ground turning under a still body is "still"
-        session.commander.command(knees, decision.hips, base_rate=m.window_rate)
+        self.moves.correct(decision, k, m.window_rate)
 
     def _weigh(self, session, m) -> None:
         """Add the last command's evidence of a knee that did not move (:attr:`suspicion`)."""
         move, self._move = self._move, None
-        led = session.ledger
-        if move is None or move[3] != led.version:
+        if move is None or move[2] != session.ledger.version:
             return  # no command since the last measurement, or a re-sync: the pose changed
-        from hexopt.calibration.estimate import nominal_sag
-
-        sag = session.sag if session.sag is not None else nominal_sag(session.model)
-        self.suspicion += missing_turns(session.model, move[0], move[1], led.knees, led.hips,
-                                        move[2], m.up_body, sag)
+        self.suspicion += self.moves.missing(move[0], move[1], m.up_body)
 
     def _give_up(self, session, decision, m, roll: float, pitch: float) -> None:
         """Beyond reach (every knee probed first) or the iteration limit: say so and hold the
         most level reachable pose."""
         s, est, frame = session.summary, m.est, session.frame
-        unprobed = []
+        unprobed, probe_note = [], ""
         if session.config.probe_on_give_up and decision.result is not None:
             self.tracker.expect = None  # is every knee still moving the body?
-            order = probe_order(self.suspicion, np.asarray(decision.knees, float) - session.ledger.knees)
-            unprobed = probe_knees(session, frame.from_target(est.up_body), session.now(), order)
+            unprobed, probe_note = self.moves.probe(self.suspicion, decision, frame.from_target(est.up_body))
         s.outcome, s.message = "gave_up", decision.reason + frame.note()
-        note = "" if decision.result is None else decision.result.note
+        note = "" if decision.result is None else decision.result.note + probe_note
         if unprobed:
             note += (f"; knees {', '.join(unprobed)} not probed: the give-up's "
                      f"{GIVE_UP_BUDGET_S:g} s are spent")
         session.recorder.event("give_up", s.message + note, roll, pitch)
-        if decision.knees is None:
+        if not self.moves.has_pose(decision):
             return
         session.recorder.iteration = decision.iteration
         self.tracker.expect_turn(est.up_body, decision.result.residual_tilt, est.stderr_rad)
-        session.commander.command(decision.knees, decision.hips)
+        self.moves.move_to(decision)
         est = self.measure(session).est
         self.tracker.check(est.up_body, est.stderr_rad)
         roll, pitch = frame.absolute(*self.leveller.in_band(est.up_body)[1:])

@@ -27,10 +27,10 @@ from hexopt.errors import HexoptError
 from hexopt.levelling.band import Band
 from hexopt.levelling.frame import target_frame
 from hexopt.levelling.guard import aimed_solve, guard
-from hexopt.levelling.stability import standing_figures
 from hexopt.loop.commander import Commander
 from hexopt.loop.config import LevelSummary, RunnerConfig
 from hexopt.loop.ledger import PoseLedger
+from hexopt.loop.leg_moves import leg_moves
 from hexopt.loop.meter import SETTLE_RATE_RAD_S, Meter
 from hexopt.loop.recorder import Recorder
 from hexopt.record import RunLog
@@ -50,12 +50,16 @@ class Session:
     knees, hips : (6,) arrays, optional
         The pose the servos hold when the run starts (rad); by default read back from the
         controller.
+    joints : (6, n) array, optional
+        That pose for any leg kind (a 3-DOF robot's (coxa, femur, tibia) per leg), rad.
     config : RunnerConfig
     log : RunLog, optional
     now, sleep : callables
         Time source and sleep (s); the twin passes its lock-step clock's.
     solve : callable, optional
-        ``solve(model, knees, hips, up) -> LevellingResult``; default ``config.method``.
+        ``solve(model, knees, hips, up) -> LevellingResult`` (a 3-DOF robot's:
+        ``solve(model, joints, up, target_up) -> SerialLevellingResult``); default
+        ``config.method``'s.
     slip : callable, optional
         ``slip() -> m``: the largest foot slip so far (the twin knows; a robot does not).
     calibration : hexopt.calibration.file.Calibration, optional
@@ -73,7 +77,7 @@ class Session:
         The summary to fill (a job's own kind); default a new :class:`LevelSummary`.
     """
 
-    def __init__(self, model, imu, servo, servo_map, *, knees=None, hips=None,
+    def __init__(self, model, imu, servo, servo_map, *, knees=None, hips=None, joints=None,
                  config: RunnerConfig = RunnerConfig(), log: RunLog | None = None,
                  now: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
                  solve=None, slip: Callable[[], float] | None = None, calibration=None,
@@ -82,18 +86,26 @@ class Session:
         self.summary = summary if summary is not None else LevelSummary()
         self.config, self.calibration, self.now, self.sleep, self.slip = config, calibration, now, sleep, slip
         correction, self.limits_shrunk, self.sag = None, False, None
+        self.model = model
+        #: What depends on the legs' kind, chosen once (:mod:`hexopt.loop.leg_moves`); it refuses
+        #: what the kind does not support yet (a LegKindError) before anything else.
+        self.moves = leg_moves(self)
         if calibration is not None:
             model, servo_map, correction = self._apply(model, calibration, calibration_path)
+        model, servo_map = self._apply_clock(model, servo_map, servo)
         self.model, self.servo_map = model, servo_map
-        self.pose_given = knees is not None and hips is not None
-        stance_k, stance_h = model.stance()
-        self.ledger = PoseLedger(model, servo_map, stance_k if knees is None else knees,
-                                 stance_h if hips is None else hips)
+        if joints is not None:
+            self.pose_given, start = True, {"joints": joints}
+        else:
+            self.pose_given = knees is not None and hips is not None
+            start = self.moves.stance(model)
+            if "knees" in start:
+                start = {"knees": start["knees"] if knees is None else knees,
+                         "hips": start["hips"] if hips is None else hips}
+        self.ledger = PoseLedger(model, servo_map, **start)
         self.recorder = Recorder(log or RunLog(None, model.leg_names), self.summary, self.ledger, now, on_event)
         if solve is None:
-            from hexopt.solve import solver_for  # "compiled" loads the library once, no CasADi
-
-            solve = solver_for(model, config.method)
+            solve = self.moves.solver(model, config.method)  # "compiled" loads the library once, no CasADi
         self._solve = solve
         self.band = Band(config.tolerance, confidence=config.confidence, precision=config.precision)
         #: The frame levelled in: level, or the commanded attitude (:mod:`hexopt.levelling.frame`).
@@ -109,6 +121,25 @@ class Session:
         self.t_start = None
         #: The last measured gravity-up (body frame), None before the first measurement.
         self.last_up = None
+
+    def _apply_clock(self, model, servo_map, servo):
+        """PCA9685 boards: the pulse limits shrunk by how far the driver's clocks may be off
+        (:func:`hexopt.calibration.clock.clock_limited`), the clamp on where that cut a joint
+        limit, and its one note in the summary and the ``start`` row."""
+        from hexopt.calibration import clock
+
+        tolerance = getattr(servo, "clock_tolerance", None)
+        if tolerance is None or not clock.is_pca9685(model):
+            return model, servo_map
+        clock.check_driver(model, self.calibration, servo)
+        model, cut = clock.clock_limited(model, tolerance, servo.oscillator_hz)
+        note = clock.clock_note(model, tolerance, cut, self.calibration)
+        if note:
+            self.limits_shrunk = True
+            self.summary.calibration_notes.append(note)
+        from hexopt.servo import ServoMap
+
+        return model, ServoMap.from_model(model)
 
     def _apply(self, model, calibration, path):
         """The calibration's model, servo map and accelerometer correction; its name and notes
@@ -135,8 +166,9 @@ class Session:
                      check_limits=self.servo_map.check, to_body=self.frame.from_target)
 
     def leveller(self, band: Band, max_iterations: int):
-        """A leveller of ``band`` in the run's frame, solving with :meth:`solve`."""
-        return self.frame.leveller(self.model, band, max_iterations, self.solve)
+        """A leveller of ``band`` in the run's frame, solving with :meth:`solve` (the legs'
+        kind's: :meth:`hexopt.loop.leg_moves.RodLinkageMoves.leveller`)."""
+        return self.moves.leveller(band, max_iterations)
 
     # -- start-up ----------------------------------------------------------------------------
 
@@ -147,20 +179,30 @@ class Session:
         self.measure_gyro_bias()
 
     def check_identity(self) -> None:
-        """A calibration note (and so the ``start`` row and the report's line) when the IMU is
-        not the one the calibration was made with: its self-test trim
-        (:meth:`hexopt.imu.MPU6050.read_self_test`) differs from the file's ``[identity]``
-        (:meth:`Calibration.identity_note`). The run goes on, its accelerometer magnitude checked
-        against the datasheet's worst case (the file's measured |a| is another chip's). Not
-        checked without a calibration or its ``[identity]``, or with an IMU port that cannot
-        read the registers (a test's)."""
-        read = getattr(self.meter.imu, "read_self_test", None)
-        if self.calibration is None or self.calibration.imu_self_test is None or read is None:
+        """A calibration note (and so the ``start`` row and the report's line) when the robot is
+        not the one the calibration was made with:
+
+        - the IMU's self-test trim (:meth:`hexopt.imu.MPU6050.read_self_test`) differs from the
+          file's ``[identity] imu_self_test`` (:meth:`Calibration.identity_note`);
+        - the Maestro's USB serial number (:meth:`hexopt.servo.Maestro.usb_serial_number`)
+          differs from ``[identity] maestro_serial_number`` (:meth:`Calibration.maestro_note`).
+
+        Each is not checked without a calibration or its key, or with a port that cannot tell
+        (a test's IMU; PCA9685 boards; a pty, such as the twin's Maestro, or a port that is no
+        USB device: no serial number). The run goes on either way; the still measurements'
+        |a| against the calibration's speaks for the IMU too (:meth:`Meter.judge_scale`)."""
+        if self.calibration is None:
             return
-        note = self.calibration.identity_note(read())
-        if note:
-            self.summary.calibration_notes.append(note)
-            self.meter.accel_scale = None
+        read = getattr(self.meter.imu, "read_self_test", None)
+        if self.calibration.imu_self_test is not None and read is not None:
+            note = self.calibration.identity_note(read())
+            if note:
+                self.summary.calibration_notes.append(note)
+        serial_number = getattr(self.commander.servo, "usb_serial_number", None)
+        if self.calibration.maestro_serial_number is not None and callable(serial_number):
+            note = self.calibration.maestro_note(serial_number())
+            if note:
+                self.summary.calibration_notes.append(note)
 
     def measure_gyro_bias(self) -> None:
         """Wait until still, measure the gyro bias (:meth:`Meter.measure_gyro_bias`), start the
@@ -186,8 +228,8 @@ class Session:
         with StopSignals():
             try:
                 self.check_identity()
-                cal = "" if self.calibration is None else (
-                    f", calibration {s.calibration}" + "".join(f"; {n}" for n in s.calibration_notes))
+                cal = ("" if self.calibration is None else f", calibration {s.calibration}") + "".join(
+                    f"; {n}" for n in s.calibration_notes)  # a PCA9685's clock note without a calibration too
                 rec.event("start", f"band +-{math.degrees(self.config.tolerance):g} deg, "
                                    f"solver {self.config.method}{cal}")
                 self.start_up()
@@ -218,10 +260,7 @@ class Session:
             s.max_foot_slip_mm = self.slip() * 1e3
         job.finish(self, s)
         if self.last_up is not None:
-            (s.ground_inclination_deg, s.ground_yaw_deg,
-             s.stability_margin_mm) = standing_figures(
-                 self.model, self.ledger.knees, self.ledger.hips, self.last_up,
-                 sag=None if self.calibration is None else self.calibration.sag())
+            s.ground_inclination_deg, s.ground_yaw_deg, s.stability_margin_mm = self.moves.standing(self.last_up)
         self.recorder.note("end", s.outcome)
 
 

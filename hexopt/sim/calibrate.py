@@ -46,6 +46,9 @@ class TwinCalibrationRun:
     truth: dict | None
     #: The twin IMU's self-test bytes (SELF_TEST_X … _A), read as a real robot's are.
     imu_self_test: tuple | None = None
+    #: The Maestro's USB serial number as the driver reads it (:meth:`hexopt.servo.Maestro.usb_serial_number`):
+    #: None, the twin's Maestro being a pty (and PCA9685 boards having none).
+    maestro_serial_number: str | None = None
 
 
 def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool = False,
@@ -79,7 +82,7 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
     stand = Stand.for_model(model, *model.stance())
 
     floor_yaw = float(np.random.default_rng([seed, 0xCA1]).uniform(-math.pi, math.pi))
-    recording, sim_time, self_test = Recording(), 0.0, None
+    recording, sim_time, self_test, serial_number = Recording(), 0.0, None, None
     conditions = None if build is None else draw_run_conditions(build.spec, conditions_rng(seed, "calibration"))
     for k, (place, heading) in enumerate(PLACEMENTS):
         with Twin(model, inclination=FLOOR_INCLINATION, yaw=floor_yaw + heading,
@@ -94,6 +97,8 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
             imu = MPU6050(twin.bus, bus_id="twin", time_source=twin.clock.now, sleep=twin.clock.sleep)
             self_test = self_test or imu.read_self_test()
             with servo_driver(model, twin, ServoMap(model), device_number) as (maestro, _):
+                read_serial = getattr(maestro, "usb_serial_number", None)
+                serial_number = serial_number or (read_serial() if callable(read_serial) else None)
                 t0 = twin.clock.now()
                 calibrator = Calibrator(model, imu, maestro, ServoMap(model), now=twin.clock.now,
                                         sleep=twin.clock.sleep, recording=recording)
@@ -106,8 +111,11 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
     truth = None
     if build is not None:
         truth = build.truth(model, temperature_c=recording.temperature_c)
+        if build.board_clock_error.size:  # each PCA9685 board's oscillator / the model's
+            truth["clock_factor"] = [1.0 + float(e) for e in build.board_clock_error]
     else:
         truth = {"imu_level_offset_deg": [0.0, 0.0], "knee_gain": {n: 1.0 for n in model.leg_names},
                  "knee_offset_deg": {n: 0.0 for n in model.leg_names}}
-    return TwinCalibrationRun(recording=recording, sim_time_s=sim_time, truth=truth, imu_self_test=self_test)
+    return TwinCalibrationRun(recording=recording, sim_time_s=sim_time, truth=truth, imu_self_test=self_test,
+                              maestro_serial_number=serial_number)
 

@@ -2,9 +2,10 @@
 seed 0: its board's clock 4.9 % fast), and ``hexopt level`` with what it wrote.
 
 The procedure drives the boards through their capabilities (no speed limit: the host ramps;
-no moving flag: a move ends with the ramp; :mod:`hexopt.calibration.procedure`). The fit has
-no clock term: the knees' gains and offsets absorb the board's clock, the hips keep theirs
-(docs/pca9685.md, "Calibrating a PCA9685 robot")."""
+no moving flag: a move ends with the ramp; :mod:`hexopt.calibration.procedure`), inside the
+pulse limits shrunk by the uncalibrated clock's ±5 %. The fit finds the board's clock
+(``[controller] clock_factor``), and the calibrated run drives the board at it (docs/pca9685.md,
+"Calibrating a PCA9685 robot")."""
 
 from __future__ import annotations
 
@@ -40,25 +41,28 @@ def pca_calibration(tmp_path_factory):
 @pytest.mark.slow
 def test_hexopt_calibrate_writes_a_calibration_of_the_pca9685_twin(pca_calibration):
     """No refusal: the whole plan on the boards, a fit that explains its measurements to their
-    noise, and a file that reads back against the PCA9685 model. The clock (4.9 % fast) shows
-    as knee gains below 1 (the truth's are within 5 % of it)."""
+    noise, and a file that reads back against the PCA9685 model. The clock (4.9 % fast) is found
+    within 2σ, σ under 1 %; the knees' own gains are left (the truth's are within 5 % of 1)."""
     out, stdout = pca_calibration
     fit = re.search(r"fit: (\d+) poses, rms residual ([\d.]+) sigma", stdout)
     assert fit, stdout
     assert int(fit.group(1)) == 24
     assert float(fit.group(2)) < 1.5
     assert "not yet supported" not in stdout
+    assert "note: PCA9685 clock uncalibrated" in stdout and "PCA9685 board 0 (0x40): clock factor" in stdout
     cal = read(out, hexopt.load_model(PCA_MODEL))
     assert cal.model_name == "paper_hexapod_pca9685"
-    assert all(0.85 < g < 1.0 for g in cal.knee_gain.values())
+    (k,), (sigma,) = cal.clock_factor, cal.clock_factor_sigma
+    assert abs(k - 1.0488587) < 2 * sigma and sigma < 0.01
+    assert all(0.93 < g < 1.07 for g in cal.knee_gain.values())
 
 
 @pytest.mark.slow
 def test_hexopt_level_on_the_pca9685_twin_uses_the_calibration(pca_calibration, pca9685_model, tmp_path):
-    """The Fig. 7 run with the calibration: it is named in the summary, its limits apply, the
-    run ends without a fault, and the body ends more level than uncalibrated (build seed 0:
-    1.07° against 1.93° true tilt; it still gives up, the clock left in the hips and the
-    shrunk knee range: docs/pca9685.md)."""
+    """The Fig. 7 run with the calibration: it is named in the summary, the board runs at its
+    clock and the limits shrink by its 3σ only, and the body levels within the band in one
+    iteration (build seed 0: 0.13° true tilt); uncalibrated the ±5 % cuts the knees' range and
+    it gives up (3.60°): docs/pca9685.md."""
     out, _ = pca_calibration
     tilts = {}
     for name, extra in (("calibrated", ("--calibration", str(out))), ("uncalibrated", ())):
@@ -69,5 +73,8 @@ def test_hexopt_level_on_the_pca9685_twin_uses_the_calibration(pca_calibration, 
         tilts[name] = s["true_tilt_deg"]
         if name == "calibrated":
             assert s["calibration"] == str(out)
-            assert any("limits shrink" in n for n in s["calibration_notes"])
-    assert tilts["calibrated"] < tilts["uncalibrated"] - 0.5
+            assert s["outcome"] == "done" and s["iterations"] == 1
+            assert not any("uncalibrated" in n for n in s["calibration_notes"])
+        else:
+            assert any("PCA9685 clock uncalibrated" in n for n in s["calibration_notes"])
+    assert tilts["calibrated"] < 0.3 < tilts["uncalibrated"]

@@ -52,9 +52,9 @@ def test_the_twins_imu_serves_its_builds_trim(model):
 @pytest.mark.parametrize("calibrated_on", [11, 13], ids=["another-robot", "the-same-robot"])
 def test_another_robots_calibration_warns_and_the_run_goes_on(model, calibrated_on):
     """Build 11's calibration on build 13's twin: one ``calibration_notes`` entry naming both
-    trims, and the run goes on without a fault although the file's |a| is build 11's (1.0577 g,
-    what ``hexopt calibrate --sim --build-seed 11`` measures; build 13 reads 4 % less, which
-    the calibrated magnitude check alone would refuse); build 13's own: no note."""
+    trims, one for the accelerometer's |a| against the file's (build 11's 1.0577 g, what
+    ``hexopt calibrate --sim --build-seed 11`` measures; build 13 reads 9 % less), and the run
+    goes on without a fault; build 13's own: no note."""
     from hexopt.runner import RunnerConfig
     from hexopt.sim.level_run import run_on_twin
 
@@ -63,12 +63,66 @@ def test_another_robots_calibration_warns_and_the_run_goes_on(model, calibrated_
                       calibration=_calibration(model, calibrated_on, scale),
                       config=RunnerConfig(tolerance=math.radians(0.3)))
     notes = [n for n in run.summary.calibration_notes if "another robot" in n]
+    scale_notes = [n for n in run.summary.calibration_notes if n.startswith("the accelerometer reads |a|")]
     if calibrated_on == 13:
-        assert notes == []
+        assert notes == [] and scale_notes == []
     else:
         hexes = lambda bs: " ".join(f"0x{v:02X}" for v in bs)  # noqa: E731
         assert len(notes) == 1 and notes[0].startswith(
             "the calibration was made on another robot: IMU self-test trim")
         assert f"{hexes(draw(model, 13).imu_self_test)} differs from the calibration's " \
                f"{hexes(draw(model, 11).imu_self_test)}" in notes[0]
+        assert len(scale_notes) == 1 and "the calibration's 1.0577 +- 0.0002 g" in scale_notes[0]
     assert run.summary.outcome != "fault", run.summary.message
+
+
+@pytest.fixture(scope="module")
+def own_calibrations(tmp_path_factory):
+    """What ``hexopt calibrate --sim --build-seed N`` writes for builds 11 and 13 (the twin's
+    Maestro is a pty: no USB serial number stored)."""
+    import contextlib
+    import io
+
+    from hexopt.cli import main
+
+    out = {}
+    for build in (11, 13):
+        path = tmp_path_factory.mktemp(f"build{build}") / "cal.toml"
+        printed = io.StringIO()
+        with contextlib.redirect_stdout(printed):
+            assert main(["calibrate", "--sim", "--build-seed", str(build), "-o", str(path)]) == 0
+        assert "Maestro USB serial number none (the port is no USB device" in printed.getvalue()
+        out[build] = path
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("calibrated_on,identity", [(11, True), (11, False), (13, True)],
+                         ids=["build-11s-file", "build-11s-file-without-identity", "its-own-file"])
+def test_the_accelerometers_magnitude_tells_another_robots_calibration(model, own_calibrations,
+                                                                       calibrated_on, identity):
+    """The calibrations ``hexopt calibrate`` makes of builds 11 and 13, on build 13 at the paper's
+    Fig. 7 placement: build 11's contradicts the |a| build 13 reads at rest (0.96 g against
+    1.0577 +- 0.0002 g) — a note, whether the file has the IMU trim or not (without it the
+    accelerometer is all that tells), and the run goes on; build 13's own gives none (the test
+    fails either way: a bound too tight notes the robot's own file, one too wide misses 11's)."""
+    from hexopt.calibration.file import read
+    from hexopt.runner import RunnerConfig
+    from hexopt.sim.level_run import run_on_twin
+
+    cal = read(own_calibrations[calibrated_on], model)
+    assert cal.maestro_serial_number is None
+    if not identity:
+        cal = dataclasses.replace(cal, imu_self_test=None)
+    run = run_on_twin(model, inclination=math.radians(7.6), yaw=math.radians(-57.6), build_seed=13,
+                      calibration=cal, config=RunnerConfig(tolerance=math.radians(0.3)))
+    s = run.summary
+    scale_notes = [n for n in s.calibration_notes if n.startswith("the accelerometer reads |a|")]
+    trim_notes = [n for n in s.calibration_notes if "IMU self-test trim" in n]
+    assert s.outcome != "fault", s.message
+    if calibrated_on == 13:
+        assert scale_notes == [] and trim_notes == [], s.calibration_notes
+    else:
+        assert len(scale_notes) == 1, s.calibration_notes
+        assert "where the calibration's 1.0577 +- 0.0002 g allows" in scale_notes[0]
+        assert len(trim_notes) == (1 if identity else 0)

@@ -75,16 +75,44 @@ def test_faults_are_refused_on_a_pca9685_twin(model):
         run_on_twin(model, inclination=math.radians(7.6), yaw=0.0, faults=["imu-dead"], ideal=True)
 
 
-def test_the_twin_levels_the_pca9685_robot_as_drawn(model):
+def _clock_known(model):
+    """The robot as drawn's calibration: nothing to correct, its board's clock known."""
+    from hexopt.sim.as_drawn_calibration import as_drawn_calibration
+
+    return as_drawn_calibration(model)
+
+
+def test_the_twin_levels_the_pca9685_robot_as_drawn_once_its_clock_is_known(model):
     from hexopt.scenarios import PAPER_PLACEMENTS
     from hexopt.sim.level_run import run_on_twin
 
     fig7 = PAPER_PLACEMENTS["Fig. 7"]
-    run = run_on_twin(model, inclination=fig7.inclination, yaw=fig7.yaw, ideal=True)
+    run = run_on_twin(model, inclination=fig7.inclination, yaw=fig7.yaw, ideal=True, calibration=_clock_known(model))
     assert run.summary.success, run.summary.message
     assert run.true_tilt_deg < 0.3
     assert run.rest_pose and "commanded the model's stance first" in run.rest_pose
     assert run.summary.resyncs == 0  # a read-back in whole counts is not a pose changed behind our back
+    assert not run.summary.calibration_notes  # 3 sigma of 0.05 % cuts no joint's range
+
+
+def test_an_uncalibrated_clock_costs_the_knees_their_range_and_says_so(model, tmp_path):
+    """The same robot without the clock known: every command stays 5 % inside the pulse limits,
+    which cuts the knees' extension and retraction; the run says so (start row, summary) and
+    ends without a fault, the Fig. 7 slope now beyond its reach."""
+    from hexopt.scenarios import PAPER_PLACEMENTS
+    from hexopt.sim.level_run import run_on_twin
+
+    fig7 = PAPER_PLACEMENTS["Fig. 7"]
+    import csv
+
+    log = tmp_path / "l.csv"
+    run = run_on_twin(model, inclination=fig7.inclination, yaw=fig7.yaw, ideal=True, log_path=str(log))
+    notes = run.summary.calibration_notes
+    assert len(notes) == 1 and "PCA9685 clock uncalibrated" in notes[0] and "RR.knee to [41.15, 81.66] deg" in notes[0]
+    with log.open(newline="") as f:
+        start = next(row for row in csv.DictReader(f) if row["event"] == "start")
+    assert notes[0] in start["detail"]
+    assert run.summary.outcome in ("done", "gave_up"), run.summary.message
 
 
 @pytest.mark.parametrize("build_seed", [0, 1])
@@ -100,11 +128,16 @@ def test_the_twin_runs_the_pca9685_robot_as_built(model, build_seed):
     assert np.isfinite(run.true_tilt_deg)
 
 
-def test_hexopt_level_sim_on_the_pca9685_model_end_to_end(model):
-    r = subprocess.run([sys.executable, "-m", "hexopt", "level", "--sim", "--ideal", "--model", str(MODEL)],
-                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+def test_hexopt_level_sim_on_the_pca9685_model_end_to_end(model, tmp_path):
+    """As drawn, its clock known from a calibration file: the boards run at the file's clock,
+    and no line says the clock cut anything."""
+    cal = tmp_path / "clock.toml"
+    _clock_known(model).write(cal)
+    r = subprocess.run([sys.executable, "-m", "hexopt", "level", "--sim", "--ideal", "--model", str(MODEL),
+                        "--calibration", str(cal)], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "rest pose: PCA9685 board(s) 0 started with every output off" in r.stdout
+    assert "PCA9685 clock" not in r.stdout
     assert "outcome:        done" in r.stdout
 
 

@@ -59,3 +59,48 @@ def test_bad_identity_refused_in_one_line(model, tmp_path, table, match):
     with pytest.raises(CalibrationFileError, match=match) as err:
         read(path, model)
     assert "\n" not in str(err.value)
+
+
+# -- the Maestro's USB serial number -------------------------------------------------------------
+
+MAESTRO = "00123456"
+
+
+def test_the_maestros_serial_number_round_trips_alone_or_with_the_trim(model, tmp_path):
+    base = read(GOLDEN, model)
+    assert base.maestro_serial_number is None and base.maestro_note(MAESTRO) is None
+    for trim, table in ((None, '[identity]\nmaestro_serial_number = "00123456"\n'),
+                        (TRIM, '[identity]\nimu_self_test = [0xF7, 0x95, 0x64, 0x21]\n'
+                               'maestro_serial_number = "00123456"\n')):
+        cal = dataclasses.replace(base, imu_self_test=trim, maestro_serial_number=MAESTRO)
+        path = tmp_path / "cal.toml"
+        cal.write(path)
+        assert table in path.read_text(encoding="utf-8")
+        again = read(path, model)
+        assert (again.maestro_serial_number, again.imu_self_test) == (MAESTRO, trim)
+        assert again.to_toml() == cal.to_toml()
+    assert "[identity]" not in base.to_toml()  # nothing identifies the robot: no table
+
+
+def test_another_maestro_is_named_in_one_warning(model):
+    cal = dataclasses.replace(read(GOLDEN, model), maestro_serial_number=MAESTRO)
+    assert cal.maestro_note(MAESTRO) is None
+    assert cal.maestro_note(None) is None  # this port tells nothing (a pty, a UART)
+    note = cal.maestro_note("00654321")
+    assert note.startswith("the calibration was made with another Maestro: USB serial number 00654321 "
+                           "differs from the calibration's 00123456")
+    assert "\n" not in note
+
+
+@pytest.mark.parametrize("value", ['""', "123456", '"0012\\u00073456"', "[\"00123456\"]", '"' + "0" * 127 + '"'],
+                         ids=["empty", "a-number", "control-character", "a-list", "too-long"])
+def test_a_bad_serial_number_is_refused_in_one_line(model, tmp_path, value):
+    path = tmp_path / "cal.toml"
+    read(GOLDEN, model).write(path)
+    text = path.read_text(encoding="utf-8").replace(
+        "\n[unobserved]\n", f"\n[identity]\nmaestro_serial_number = {value}\n\n[unobserved]\n", 1)
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(CalibrationFileError, match=r"cal\.toml: identity\.maestro_serial_number: expected "
+                                                   r"the Maestro's USB serial number") as err:
+        read(path, model)
+    assert "\n" not in str(err.value)

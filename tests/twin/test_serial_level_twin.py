@@ -1,0 +1,55 @@
+"""``hexopt level --sim`` on the 3-DOF robot (models/freenove_big_hexapod.toml): the command
+line, the real Maestro and MPU-6050 drivers, the 3-DOF twin. As drawn it levels the paper's
+7.6 deg slope in one iteration with the body truly level within the band; as built and
+uncalibrated it reaches the band by the IMU (the true tilt is the IMU's own error, printed);
+beyond the envelope it reports the slope beyond reach and exits 1; what the 3-DOF robot cannot
+do yet is one error line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from conftest import ROOT, one_error_line
+
+FREENOVE = "models/freenove_big_hexapod.toml"
+
+
+def level(tmp_path, *args, timeout=300):
+    out = tmp_path / "summary.json"
+    r = subprocess.run([sys.executable, "-m", "hexopt", "level", "--sim", "--model", FREENOVE, "--log",
+                        str(tmp_path / "run.csv"), "--summary", str(out), *args],
+                       capture_output=True, text=True, cwd=ROOT, timeout=timeout)
+    return r, (json.loads(out.read_text()) if out.exists() else None)
+
+
+def test_as_drawn_it_levels_the_paper_slope_in_one_iteration(tmp_path, freenove_build):
+    r, s = level(tmp_path, "--ideal")
+    assert r.returncode == 0, r.stderr
+    assert s["outcome"] == "done" and s["iterations"] == 1
+    assert s["true_tilt_deg"] < 0.3  # the twin's truth, not the IMU's word
+    assert s["max_foot_slip_mm"] < 2.0  # the feet stayed where they stood
+
+
+def test_as_built_uncalibrated_it_reaches_the_band_by_its_imu(tmp_path, freenove_build):
+    r, s = level(tmp_path, "--build-seed", "0")
+    assert r.returncode == 0, r.stderr
+    assert "does not yet calibrate serial-3dof legs" in r.stdout
+    assert s["outcome"] == "done" and s["iterations"] <= 2
+    assert s["build_seed"] == 0 and s["true_tilt_deg"] > 0.3  # the uncalibrated IMU's own error
+
+
+def test_beyond_the_envelope_it_says_so(tmp_path, freenove_build):
+    r, s = level(tmp_path, "--ideal", "--slope", "38")
+    assert r.returncode == 1, r.stderr
+    assert s["outcome"] == "gave_up" and "beyond reach" in s["message"]
+
+
+@pytest.mark.parametrize("args,what", [(["--reposition"], "hexopt level --reposition"),
+                                       (["--hold", "5"], "hold mode")])
+def test_what_it_cannot_do_yet_is_one_line(tmp_path, args, what):
+    r, _ = level(tmp_path, "--ideal", *args)
+    one_error_line(r, f"serial-3dof legs: not yet supported by {what}", FREENOVE)
