@@ -76,6 +76,10 @@ class ServoPort(Protocol):
 
     def get_error_names(self) -> list: ...
 
+    def limp(self, channels) -> None:
+        """No more pulses on ``channels`` (called after a fault only, and only when the model
+        says ``[controller] on_fault = "limp"``)."""
+
 
 def capabilities(servo) -> ServoCapabilities:
     """What ``servo`` declares (its ``capabilities`` attribute); a controller that declares

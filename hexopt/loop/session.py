@@ -245,9 +245,23 @@ class Session:
                 # ProblemError, the twin's physics diverging): logged, summarised, no traceback.
                 # Nothing more is commanded. Anything else is a bug and propagates.
                 rec.stop("fault", str(exc))
+                self._limp_on_fault()
             finally:
                 self._finish(job)
         return s
+
+    def _limp_on_fault(self) -> None:
+        """After a fault, the outputs hold the last pose unless the model asks for limp servos
+        (``[controller] on_fault = "limp"``): then no more pulses, and a ``limp`` row says
+        whether the controller took it (a controller gone from its bus or port cannot)."""
+        if self.model.controller.on_fault != "limp":
+            return
+        try:
+            self.commander.servo.limp(self.servo_map.channels)
+            detail = "every servo output off ([controller] on_fault = \"limp\")"
+        except (HexoptError, OSError) as exc:
+            detail = f"the servo outputs could not be turned off: {exc}"
+        self.recorder.note("limp", detail)
 
     def _finish(self, job) -> None:
         """The summary's closing figures, then the ``end`` row."""

@@ -407,6 +407,12 @@ def _read_controller(top: _Reader) -> Controller:
         raise r.error("kind", f"unknown servo controller {kind!r} (known: "
                       f"{', '.join(repr(k) for k in CONTROLLER_KINDS)})")
     controller = _CONTROLLER_READERS[kind](r)
+    if r.has("on_fault"):
+        on_fault = r.get("on_fault")
+        if on_fault not in _servo.ON_FAULT:
+            raise r.error("on_fault", f"expected one of {', '.join(repr(v) for v in _servo.ON_FAULT)} "
+                          f"(what the servo outputs do when a run faults), got {on_fault!r}")
+        controller = replace(controller, on_fault=on_fault)
     r.done()
     return controller
 

@@ -53,6 +53,9 @@ def servo_speed_rad_s(s_per_60deg: float | None) -> float:
 MAESTRO_CHANNEL_COUNTS = (6, 12, 18, 24)
 #: The servo controllers hexopt drives (``[controller] kind``).
 CONTROLLER_KINDS = ("maestro", "pca9685")
+#: What the servo outputs do when a run faults (``[controller] on_fault``): ``hold`` the last
+#: commanded pose (the default: limp servos drop the body), or go ``limp`` (no pulses).
+ON_FAULT = ("hold", "limp")
 #: NXP PCA9685 (product data sheet Rev. 4, 16 April 2015, "DS"): 16 outputs per board, a
 #: 12-bit counter per PWM period (DS §7.3.3), the internal oscillator's nominal 25 MHz (DS
 #: §7.3.5, "oscillator clock frequency of 25 MHz"), PRE_SCALE 3…255 (DS §7.3.5: "The hardware
@@ -265,12 +268,14 @@ class Controller:
         A PCA9685's clock as the host takes it, Hz (nominal 25 MHz until calibrated).
     i2c_bus : int or None
         The I²C bus number of a PCA9685 (``/dev/i2c-N``), None: not given.
+    on_fault : str
+        One of :data:`ON_FAULT`: what the outputs do when a run faults.
 
     Raises
     ------
     ValueError
-        An unknown kind, fewer than one board or output, ``min_us >= max_us``, or a
-        PCA9685 without one address per board.
+        An unknown kind or ``on_fault``, fewer than one board or output, ``min_us >= max_us``,
+        or a PCA9685 without one address per board.
     """
 
     kind: str = "maestro"
@@ -282,10 +287,13 @@ class Controller:
     frequency_hz: float | None = None
     oscillator_hz: float | None = None
     i2c_bus: int | None = None
+    on_fault: str = "hold"
 
     def __post_init__(self):
         if self.kind not in CONTROLLER_KINDS:
             raise ValueError(f"unknown controller kind {self.kind!r} (known: {', '.join(CONTROLLER_KINDS)})")
+        if self.on_fault not in ON_FAULT:
+            raise ValueError(f"on_fault must be one of {', '.join(ON_FAULT)}, got {self.on_fault!r}")
         for k in ("boards", "outputs_per_board"):
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:

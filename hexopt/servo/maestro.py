@@ -214,6 +214,11 @@ class Maestro:
         """Set Target (0x84): one channel, quarter-µs (``0`` stops its pulses)."""
         self._write(self._frame(proto.set_target(self._channel(channel), int(target_q))))
 
+    def limp(self, channels) -> None:
+        """Target 0 on every one of ``channels``: no more pulses there, the servos go limp
+        (``[controller] on_fault = "limp"``)."""
+        self.set_targets({int(ch): 0 for ch in channels})
+
     def set_target_us(self, channel, pulse_us):
         """Set Target in µs (rounded to the nearest quarter-µs; NaN refused)."""
         self.set_target(channel, quarter_us(float(pulse_us)))

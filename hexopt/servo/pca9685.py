@@ -502,8 +502,10 @@ class Pca9685:
         nothing: a reset board is reported until :meth:`reinitialise`."""
         return [st.message() for st in self.board_states() if st.kind != OK]
 
-    def limp(self) -> None:
-        """Every output of every board full off (ALL_LED_OFF_H bit 4): the servos go limp."""
+    def limp(self, channels=None) -> None:
+        """Every output of every board full off (ALL_LED_OFF_H bit 4): the servos go limp.
+        ``channels`` is taken for the Maestro's signature (:meth:`hexopt.servo.Maestro.limp`):
+        one ALL_LED write a board turns every output off, the spare ones included."""
         for board in range(len(self.addresses)):
             self._write(board, reg.ALL_LED_OFF_H, [reg.FULL])
             for regs in (self._regs[board], self._want[board]):

@@ -81,6 +81,14 @@ class ScriptedServo:
         out, self.errors = list(self.errors), []
         return out
 
+    limped: tuple | None = None
+    limp_error: Exception | None = None
+
+    def limp(self, channels) -> None:
+        if self.limp_error is not None:
+            raise self.limp_error
+        self.limped = tuple(channels)
+
 
 class PlantImu:
     """An MPU-6050 stand-in whose gravity-up follows the rigid plant (module doc)."""

@@ -5,6 +5,7 @@ controller without the optional parts. No MuJoCo; each test runs in milliseconds
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 
 import numpy as np
@@ -116,6 +117,29 @@ def test_a_body_that_does_not_turn_is_a_fault(model):
     """A plant that turns 30 % of the command: "the body did not respond as commanded"."""
     s, _, _, _ = _run(model, tilted_up(4.0), gain=0.3)
     assert s.outcome == "fault" and "did not respond as commanded" in s.message
+
+
+@pytest.mark.parametrize("on_fault,limp_error,expect", [
+    ("hold", None, None),
+    ("limp", None, "every servo output off"),
+    ("limp", OSError(5, "Input/output error"), "could not be turned off: [Errno 5] Input/output error"),
+], ids=["hold", "limp", "limp-fails"])
+def test_after_a_fault_the_outputs_hold_unless_the_model_asks_for_limp(model, tmp_path, on_fault, limp_error,
+                                                                       expect):
+    limp_model = dataclasses.replace(model, controller=dataclasses.replace(model.controller, on_fault=on_fault))
+    servo, imu, servo_map, clock = rig(limp_model, tilted_up(4.0), gain=0.3)
+    servo.limp_error = limp_error
+    log = RunLog(tmp_path / "run.csv", model.leg_names)
+    s = Runner(limp_model, imu, servo, servo_map, config=RunnerConfig(method="closed_form"), log=log,
+               now=clock.now, sleep=clock.sleep).run()
+    log.close()
+    assert s.outcome == "fault" and "did not respond as commanded" in s.message  # the fault's own message
+    rows = [r for r in csv.DictReader((tmp_path / "run.csv").open(newline="")) if r["event"] == "limp"]
+    if expect is None:
+        assert servo.limped is None and rows == []
+    else:
+        assert len(rows) == 1 and expect in rows[0]["detail"]
+        assert servo.limped == (None if limp_error else servo_map.channels)
 
 
 @pytest.mark.parametrize("jammed", [(), (0,)], ids=["healthy", "LF-jammed"])

@@ -187,3 +187,20 @@ def test_the_servo_map_refuses_a_joint_the_legs_lack_or_one_given_twice(model):
         m.targets(joints={"femur": knees})
     with pytest.raises(ValueError, match="knee angles given both"):
         m.targets(knees, joints={"knee": knees})
+
+
+@pytest.mark.parametrize("kind_table", ['kind = "maestro"\nchannels = 24',
+                                        'kind = "pca9685"\naddresses = [0x40]'], ids=["maestro", "pca9685"])
+def test_on_fault_limp_loads_and_hold_is_the_default(model_text, tmp_path, kind_table):
+    held = hexopt.load_model(_write(tmp_path, _with_controller(model_text, kind_table)))
+    limp = hexopt.load_model(_write(tmp_path, _with_controller(model_text, f'{kind_table}\non_fault = "limp"'), "l.toml"))
+    assert held.controller.on_fault == "hold" and limp.controller.on_fault == "limp"
+    assert dataclasses.replace(limp.controller, on_fault="hold") == held.controller
+
+
+@pytest.mark.parametrize("value", ['"off"', "1", "true"])
+def test_a_bad_on_fault_is_one_error_naming_the_key(model_text, tmp_path, value):
+    path = _write(tmp_path, _with_controller(model_text, f'kind = "maestro"\non_fault = {value}'))
+    with pytest.raises(hexopt.ModelError) as info:
+        hexopt.load_model(path)
+    assert str(path) in str(info.value) and "controller.on_fault" in str(info.value) and "'hold', 'limp'" in str(info.value)

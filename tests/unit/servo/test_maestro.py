@@ -335,3 +335,17 @@ def test_pty_server_stops_even_if_the_host_never_reads_replies():
     finally:
         os.close(fd)
     assert not _pty_threads()
+
+
+def test_limp_sends_target_zero_on_the_given_channels_only():
+    """Set Target 0 stops a channel's pulses (Pololu's Maestro guide, "Set Target"): limp is one
+    write, the channels not given keep their targets (the emulator as judge)."""
+    emu = MaestroEmulator(12, clock=ManualClock(), initial_us={k: 1500 for k in range(12)})
+    port = FakePort()
+    m = Maestro(port, n_channels=12)
+    m.limp([0, 1, 2, 5])
+    assert len(port.writes) == 1 and port.writes[0].startswith(bytes([0x9F, 3, 0, 0, 0]))  # 3 targets from channel 0
+    emu.feed(port.writes[0])
+    targets = emu.targets_us()
+    assert [targets[k] for k in (0, 1, 2, 5)] == [0, 0, 0, 0]
+    assert all(targets[k] == 1500 for k in (3, 4, 6, 7, 8, 9, 10, 11))
