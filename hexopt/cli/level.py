@@ -377,7 +377,7 @@ def _run_twin(args, model, config, log, log_path, cal, plan=None) -> _Run:
 
 def _check_leg_kind(args, model) -> None:
     """What a serial-3dof robot cannot do yet, refused before anything moves (one line each);
-    hold mode and calibration files are refused by the session itself."""
+    calibration files are refused by the session itself."""
     from hexopt.robot.leg_kinds import SERIAL_3DOF, LegKindError
 
     if model.leg_kind == SERIAL_3DOF and args.reposition:

@@ -20,6 +20,8 @@ taken as a pose changed behind the loop's back (:mod:`hexopt.loop.board_recovery
 
 from __future__ import annotations
 
+import contextlib
+
 import math
 
 import numpy as np
@@ -155,13 +157,19 @@ class Commander:
             Wait for the body to be still after the move (False: only for the move, for a
             caller that waits its own way: the probes).
         """
+        with self._frozen(freeze_filter):
+            self._command(np.array(knees, float), np.array(hips, float), base_rate, settle)
+
+    @contextlib.contextmanager
+    def _frozen(self, freeze: bool):
+        """With ``freeze``, the complementary filter's accelerometer gain held at zero inside."""
         gain = self.meter.filter.gain
-        if freeze_filter:
+        if freeze:
             self.meter.filter.gain = 0.0
         try:
-            self._command(np.array(knees, float), np.array(hips, float), base_rate, settle)
+            yield
         finally:
-            if freeze_filter:
+            if freeze:
                 self.meter.filter.gain = gain
 
     def _command(self, knees, hips, base_rate, settle: bool) -> None:
@@ -189,7 +197,7 @@ class Commander:
             self.meter.settle(self.settle_rate, base_rate)
         self.recorder.event("servos_stopped")
 
-    def command_path(self, poses, *, base_rate=None, note: str = "") -> None:
+    def command_path(self, poses, *, base_rate=None, note: str = "", freeze_filter: bool = False) -> None:
         """Send a path of poses in turn — a 3-DOF body's path with its feet where they stand
         (:func:`hexopt.levelling.serial_path.body_path`) — waiting for each step's move, then
         re-sync and wait for the body as :meth:`command` does.
@@ -207,7 +215,13 @@ class Commander:
             As :meth:`command`.
         note : str
             Appended to the ``command`` row (what the path does to the body).
+        freeze_filter : bool
+            As :meth:`command`.
         """
+        with self._frozen(freeze_filter):
+            self._command_path(poses, base_rate, note)
+
+    def _command_path(self, poses, base_rate, note: str) -> None:
         names = self.ledger.model.joint_names
         steps = [{j: np.asarray(q, float)[:, k] for k, j in enumerate(names)} for q in poses]
         targets = [self.servo_map.targets(joints=step) for step in steps]  # all checked first

@@ -112,7 +112,7 @@ class HoldJob:
         if reason is None:
             return
         hold_leveller.reset()
-        decision = hold_leveller.step(ahead, session.ledger.knees, session.ledger.hips)
+        decision = session.moves.decide(hold_leveller, ahead)
         if decision.action == DONE:  # predicted back inside the inner band: nothing to do
             return
         t0 = session.now()
@@ -121,7 +121,6 @@ class HoldJob:
         # scale a large correction (a step of the ground): that one goes in full
         large = tilt_angle(ahead) - decision.result.residual_tilt >= LARGE_TURN_RAD
         k = 1.0 if large else tracker.response.damping
-        knees = session.ledger.knees + k * (np.asarray(decision.knees, float) - session.ledger.knees)
         residual = k * decision.result.residual_tilt + (1 - k) * tilt_angle(ahead)
         roll, pitch = frame.absolute(*hold_leveller.in_band(up)[1:])
         session.recorder.event("relevel", f"{reason}: aiming at the up predicted {latency:.2f} s ahead "
@@ -136,7 +135,7 @@ class HoldJob:
         # Through the move and the settle the attitude is the gyro's alone: the moving body's
         # accelerations would pull the accelerometer's correction off (up to ~0.3 deg on the
         # twin); it resumes once the body is still.
-        session.commander.command(knees, decision.hips, base_rate=drift.rate, freeze_filter=True)
+        session.moves.correct(decision, k, drift.rate, freeze_filter=True)
         s.relevels += 1
         state["latency"], drift.quiet = session.now() - t0, []
 

@@ -66,11 +66,12 @@ class RodLinkageMoves:
         led = self.session.ledger
         return led.knees.copy(), led.hips.copy()
 
-    def correct(self, decision, k: float, base_rate) -> None:
-        """Command a correction, the knees ``k`` of the way to the decision's (damping)."""
+    def correct(self, decision, k: float, base_rate, freeze_filter: bool = False) -> None:
+        """Command a correction, the knees ``k`` of the way to the decision's (damping);
+        ``freeze_filter``: :meth:`hexopt.loop.commander.Commander.command`'s."""
         led = self.session.ledger
         knees = led.knees + k * (np.asarray(decision.knees, float) - led.knees)
-        self.session.commander.command(knees, decision.hips, base_rate=base_rate)
+        self.session.commander.command(knees, decision.hips, base_rate=base_rate, freeze_filter=freeze_filter)
 
     def move_to(self, decision) -> None:
         """Command the decision's pose as it is (the give-up's most level pose)."""
@@ -113,12 +114,9 @@ class SerialMoves(RodLinkageMoves):
 
     def __init__(self, session):
         super().__init__(session)
-        cfg = session.config
         if session.calibration is not None:
             raise LegKindError(f"{SERIAL_3DOF} legs: not yet supported by the levelling loop's "
                                f"calibration (--calibration) ({session.model.path})")
-        if cfg.hold_s is not None:
-            raise LegKindError(f"{SERIAL_3DOF} legs: not yet supported by hold mode ({session.model.path})")
 
     @staticmethod
     def solver(model, method: str):
@@ -170,16 +168,16 @@ class SerialMoves(RodLinkageMoves):
     def snapshot(self):
         return self.session.ledger.q.copy()
 
-    def correct(self, decision, k: float, base_rate) -> None:
+    def correct(self, decision, k: float, base_rate, freeze_filter: bool = False) -> None:
         """Command the body's path to the decision's pose, ``k`` of the way (damping: the body
         turned and moved that fraction, the feet still where they stand)."""
-        self._path(decision, k, base_rate)
+        self._path(decision, k, base_rate, freeze_filter)
 
     def move_to(self, decision) -> None:
         """Command the body's whole path to the decision's pose."""
         self._path(decision, 1.0, None)
 
-    def _path(self, decision, k: float, base_rate) -> None:
+    def _path(self, decision, k: float, base_rate, freeze_filter: bool = False) -> None:
         from hexopt.levelling.serial_path import body_path
         from hexopt.robot.tilt import rotation_vector_of
 
@@ -188,7 +186,7 @@ class SerialMoves(RodLinkageMoves):
                           joints_end=decision.joints if k == 1.0 else None, check=self._check)
         turn = float(np.linalg.norm(rotation_vector_of(res.body_rotation))) * k
         shift = float(np.linalg.norm(res.body_position)) * k
-        ses.commander.command_path(poses, base_rate=base_rate,
+        ses.commander.command_path(poses, base_rate=base_rate, freeze_filter=freeze_filter,
                                    note=f"; the body turned {np.degrees(turn):.3f} deg and moved {shift * 1e3:.1f} mm")
 
     def _check(self, q) -> None:

@@ -2,8 +2,8 @@
 line, the real Maestro and MPU-6050 drivers, the 3-DOF twin. As drawn it levels the paper's
 7.6 deg slope in one iteration with the body truly level within the band; as built and
 uncalibrated it reaches the band by the IMU (the true tilt is the IMU's own error, printed);
-beyond the envelope it reports the slope beyond reach and exits 1; what the 3-DOF robot cannot
-do yet is one error line."""
+beyond the envelope it reports the slope beyond reach and exits 1; in hold mode it keeps the
+body level while the ground steepens; what the 3-DOF robot cannot do yet is one error line."""
 
 from __future__ import annotations
 
@@ -48,8 +48,14 @@ def test_beyond_the_envelope_it_says_so(tmp_path, freenove_build):
     assert s["outcome"] == "gave_up" and "beyond reach" in s["message"]
 
 
-@pytest.mark.parametrize("args,what", [(["--reposition"], "hexopt level --reposition"),
-                                       (["--hold", "5"], "hold mode")])
+def test_it_holds_the_body_level_on_ground_that_steepens(tmp_path, freenove_build):
+    r, s = level(tmp_path, "--ideal", "--hold", "12", "--ground-motion", "tilt:0.2:2")
+    assert r.returncode == 0, r.stderr
+    assert s["outcome"] == "done" and s["relevels"] >= 2  # the ground added 2 deg under it
+    assert s["hold_true_tilt_max_deg"] < 0.45 and s["true_tilt_deg"] < 0.3  # the twin's truth
+
+
+@pytest.mark.parametrize("args,what", [(["--reposition"], "hexopt level --reposition")])
 def test_what_it_cannot_do_yet_is_one_line(tmp_path, args, what):
     r, _ = level(tmp_path, "--ideal", *args)
     one_error_line(r, f"serial-3dof legs: not yet supported by {what}", FREENOVE)

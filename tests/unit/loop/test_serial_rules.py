@@ -113,10 +113,29 @@ def test_an_overshooting_plant_is_damped_along_the_path(freenove, tmp_path):
     assert _largest_slip(freenove, servo, servo_map, imu) <= SENT_SLIP_M  # not the joints interpolated
 
 
+def test_hold_relevels_a_turning_ground_along_the_body_path(freenove, tmp_path):
+    """Hold for 6 s while the ground turns at 0.3 deg/s: the 3-DOF robot re-levels (not on every
+    look), each re-level a body path with the feet where they stand, and ends inside the band."""
+    servo, imu, servo_map, clock = serial_rig(freenove, tilted_up(3.0), ground_rate=np.array([0.0, 0.3 * DEG, 0.0]))
+    log = RunLog(tmp_path / "run.csv", freenove.leg_names)
+    ses = Session(freenove, imu, servo, servo_map, config=RunnerConfig(method="closed_form", hold_s=6.0),
+                  log=log, now=clock.now, sleep=clock.sleep)
+    s = ses.run(LevelJob(ses))
+    log.close()
+    rows = [r for r in csv.DictReader((tmp_path / "run.csv").open(newline="")) if r["event"] != "sample"]
+    relevels = [r for r in rows if r["event"] == "relevel"]
+    assert s.outcome == "done", s.message
+    assert s.relevels == len(relevels) >= 1 and len(relevels) < 6.0 / 0.05 / 4
+    assert s.hold_s == pytest.approx(6.0, abs=0.1)
+    paths = [r["detail"] for r in rows if r["event"] == "command"]
+    assert len(paths) >= 1 + len(relevels) and all("the feet where they stand" in d for d in paths)
+    assert _largest_slip(freenove, servo, servo_map, imu) <= SENT_SLIP_M
+
+
 def test_what_3dof_legs_do_not_support_yet_is_refused(freenove):
     servo, imu, servo_map, clock = serial_rig(freenove, tilted_up(5.0))
-    with pytest.raises(LegKindError, match="serial-3dof legs: not yet supported by hold mode"):
-        Session(freenove, imu, servo, servo_map, config=RunnerConfig(method="closed_form", hold_s=1.0))
+    with pytest.raises(LegKindError, match="serial-3dof legs: not yet supported by the levelling loop's calibration"):
+        Session(freenove, imu, servo, servo_map, config=RunnerConfig(method="closed_form"), calibration=object())
 
 
 def test_a_path_outside_the_pulse_limits_sends_nothing(freenove):
