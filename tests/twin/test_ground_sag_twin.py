@@ -16,7 +16,7 @@ def test_the_sag_takes_out_most_of_the_as_built_robots_ground_error(model):
     0.35-0.85 deg too shallow (the loaded knees sag); with the calibration's [load] it is
     within 0.3 deg."""
     pytest.importorskip("mujoco")
-    import hexopt.loop.session as runner_mod  # the session makes the closing figures
+    import hexopt.levelling.stability as figures_mod  # the session's closing figures, looked up when made
     from hexopt.calibration.estimate import METHOD, estimate
     from hexopt.calibration.result import calibration_from
     from hexopt.sim.calibrate import calibrate_on_twin
@@ -27,18 +27,18 @@ def test_the_sag_takes_out_most_of_the_as_built_robots_ground_error(model):
                            temperature_c=run.recording.temperature_c, method=METHOD)
     assert cal.sag() is not None and cal.knee_compliance > 0
     seen = {}
-    original = runner_mod.standing_figures
+    original = figures_mod.standing_figures
 
     def spy(model_, knees, hips, up, stance=None, sag=None):
         seen.update(knees=np.array(knees), hips=np.array(hips), up=np.array(up), sag=sag)
         return original(model_, knees, hips, up, stance, sag=sag)
 
-    runner_mod.standing_figures = spy
+    figures_mod.standing_figures = spy
     try:
         s = run_on_twin(model, inclination=math.radians(5.0), yaw=math.radians(-21.8), build_seed=0,
                         calibration=cal).summary
     finally:
-        runner_mod.standing_figures = original
+        figures_mod.standing_figures = original
     assert seen["sag"] == cal.sag()
     rigid = estimate_ground(model, seen["knees"], seen["hips"], seen["up"])
     assert abs(s.ground_inclination_deg - 5.0) <= 0.3
