@@ -69,7 +69,57 @@ def _default_solve(model, knees, hips, up) -> LevellingResult:
     return solve_nlp(model, knees, hips, up, method="sqp")
 
 
-class Leveller:
+class BandRules:
+    """The rules every leveller keeps, whatever its legs: the band, the iteration limit and the
+    count of commands; :meth:`before_solve` is the verdict a measurement gets before any solve.
+
+    Parameters
+    ----------
+    model : Model
+    band : Band or None
+        None: ``Band(tolerance)``.
+    tolerance : float
+        rad, for a band not given.
+    max_iterations : int
+        Most levelling commands before giving up (≥ 1).
+    solve : callable
+        The leveller's solve.
+    """
+
+    def __init__(self, model: "Model", *, band: Band | None, tolerance: float, max_iterations: int, solve):
+        if max_iterations < 1:
+            raise ValueError(f"max_iterations: must be at least 1, got {max_iterations}")
+        self.model = model
+        self.band = band or Band(tolerance)
+        self.tolerance = self.band.tolerance
+        self.max_iterations = max_iterations
+        self.solve = solve
+        self.iterations = 0
+
+    def reset(self) -> None:
+        """Start a new levelling run."""
+        self.iterations = 0
+
+    def in_band(self, up) -> tuple[bool, float, float]:
+        """Whether ``up`` (body frame) is inside the band, and its paper (roll, pitch) in rad."""
+        roll, pitch = tilt.paper_roll_pitch(self.model.imu_rotation.T @ np.asarray(up, float))
+        return self.band.contains(roll, pitch), roll, pitch
+
+    def before_solve(self, up) -> tuple[str | None, str, float, float, str]:
+        """(action, reason, roll, pitch, where) for ``up``: DONE inside the band, GIVE_UP at the
+        iteration limit, else action None (solve); ``where`` is roll and pitch in words."""
+        inside, roll, pitch = self.in_band(up)
+        band = self.band.describe()
+        where = f"roll {math.degrees(roll):+.3f} deg, pitch {math.degrees(pitch):+.3f} deg"
+        if inside:
+            return DONE, f"inside the {band} band: {where}", roll, pitch, where
+        if self.iterations >= self.max_iterations:
+            return (GIVE_UP, f"iteration limit {self.max_iterations} reached, still outside the "
+                             f"{band} band: {where}", roll, pitch, where)
+        return None, "", roll, pitch, where
+
+
+class Leveller(BandRules):
     """Decides, measurement by measurement, how to level the body.
 
     Parameters
@@ -86,23 +136,8 @@ class Leveller:
 
     def __init__(self, model: "Model", *, tolerance: float = math.radians(0.3),
                  max_iterations: int = 5, solve: Solve | None = None, band: Band | None = None):
-        if max_iterations < 1:
-            raise ValueError(f"max_iterations: must be at least 1, got {max_iterations}")
-        self.model = model
-        self.band = band or Band(tolerance)
-        self.tolerance = self.band.tolerance
-        self.max_iterations = max_iterations
-        self.solve = solve or _default_solve
-        self.iterations = 0
-
-    def reset(self) -> None:
-        """Start a new levelling run."""
-        self.iterations = 0
-
-    def in_band(self, up) -> tuple[bool, float, float]:
-        """Whether ``up`` (body frame) is inside the band, and its paper (roll, pitch) in rad."""
-        roll, pitch = tilt.paper_roll_pitch(self.model.imu_rotation.T @ np.asarray(up, float))
-        return self.band.contains(roll, pitch), roll, pitch
+        super().__init__(model, band=band, tolerance=tolerance, max_iterations=max_iterations,
+                         solve=solve or _default_solve)
 
     def step(self, up, knees, hips) -> Decision:
         """The next action for gravity-up ``up`` (body frame) and the current joint angles.
@@ -112,16 +147,10 @@ class Leveller:
         ValueError
             Bad input (see :func:`hexopt.solve_levelling`).
         """
-        inside, roll, pitch = self.in_band(up)
+        action, reason, roll, pitch, where = self.before_solve(up)
+        if action is not None:
+            return Decision(action, None, None, roll, pitch, self.iterations, None, reason)
         band = self.band.describe()
-        where = f"roll {math.degrees(roll):+.3f} deg, pitch {math.degrees(pitch):+.3f} deg"
-        if inside:
-            return Decision(DONE, None, None, roll, pitch, self.iterations, None,
-                            f"inside the {band} band: {where}")
-        if self.iterations >= self.max_iterations:
-            return Decision(GIVE_UP, None, None, roll, pitch, self.iterations, None,
-                            f"iteration limit {self.max_iterations} reached, still outside the "
-                            f"{band} band: {where}")
         knees, hips = np.asarray(knees, float), np.asarray(hips, float)
         try:
             result = self.solve(self.model, knees, hips, up)

@@ -25,11 +25,10 @@ import numpy as np
 
 from hexopt.errors import SolverError
 from hexopt.levelling.band import Band
-from hexopt.levelling.leveller import COMMAND, DONE, GIVE_UP
+from hexopt.levelling.leveller import COMMAND, GIVE_UP, BandRules
 from hexopt.levelling.serial_closed_form import closed_form_pose
 from hexopt.levelling.serial_reach import closed_form_moved
 from hexopt.levelling import serial_problem as sp
-from hexopt.robot import tilt
 
 if TYPE_CHECKING:
     from hexopt.robot.model import Model
@@ -74,7 +73,7 @@ def _default_solve(model, joints, up, target_up) -> "sp.SerialLevellingResult":
     return solve_serial_closed_form(model, joints, up, target_up)
 
 
-class SerialLeveller:
+class SerialLeveller(BandRules):
     """Decides, measurement by measurement, how to level a 3-DOF robot's body.
 
     Parameters
@@ -99,25 +98,9 @@ class SerialLeveller:
 
     def __init__(self, model: "Model", *, band: Band | None = None, tolerance: float = math.radians(0.3),
                  max_iterations: int = 5, solve: SerialSolve | None = None, frame=None):
-        if max_iterations < 1:
-            raise ValueError(f"max_iterations: must be at least 1, got {max_iterations}")
-        self.model = model
-        self.band = band or Band(tolerance)
-        self.tolerance = self.band.tolerance
-        self.max_iterations = max_iterations
-        self.solve = solve or _default_solve
+        super().__init__(model, band=band, tolerance=tolerance, max_iterations=max_iterations,
+                         solve=solve or _default_solve)
         self.frame = frame
-        self.iterations = 0
-
-    def reset(self) -> None:
-        """Start a new levelling run."""
-        self.iterations = 0
-
-    def in_band(self, up) -> tuple[bool, float, float]:
-        """Whether ``up`` (the leveller's frame) is inside the band, and its paper (roll, pitch),
-        rad: the 2-DOF leveller's rule."""
-        roll, pitch = tilt.paper_roll_pitch(self.model.imu_rotation.T @ np.asarray(up, float))
-        return self.band.contains(roll, pitch), roll, pitch
 
     def _body(self, up):
         """(up, target_up) in the body frame for the solve (target None: level)."""
@@ -150,15 +133,10 @@ class SerialLeveller:
         SolverError
             The solver failed where the closed form reaches the target.
         """
-        inside, roll, pitch = self.in_band(up)
+        action, reason, roll, pitch, where = self.before_solve(up)
+        if action is not None:
+            return SerialDecision(action, None, roll, pitch, self.iterations, None, reason)
         band = self.band.describe()
-        where = f"roll {math.degrees(roll):+.3f} deg, pitch {math.degrees(pitch):+.3f} deg"
-        if inside:
-            return SerialDecision(DONE, None, roll, pitch, self.iterations, None, f"inside the {band} band: {where}")
-        if self.iterations >= self.max_iterations:
-            return SerialDecision(GIVE_UP, None, roll, pitch, self.iterations, None,
-                                  f"iteration limit {self.max_iterations} reached, still outside the "
-                                  f"{band} band: {where}")
         result = self._solve(np.asarray(joints, float), up)
         self.iterations += 1
         margin = f"smallest joint margin {100 * max(result.min_margin, 0.0):.1f} % of its range"
