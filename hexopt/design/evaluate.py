@@ -92,16 +92,20 @@ def violations(row: dict, limits: score.Limits) -> list[str]:
     return [why for ok, why in checks if not ok]
 
 
-def envelope_of(model, yaws):
-    """The fixed-hip envelope the sweep scores with (the fast closed-form path)."""
+def envelope_of(model, yaws, geometry=None):
+    """The fixed-hip envelope the sweep scores with (the fast closed-form path; ``geometry``:
+    the stance's :meth:`~hexopt.levelling.fast_envelope.EnvelopeGeometry.of`, when at hand)."""
     from hexopt.levelling.fast_envelope import fast_envelope
 
-    return fast_envelope(model, yaws)
+    return fast_envelope(model, yaws, geometry=geometry)
 
 
 def _figures(model, yaws, limits: score.Limits) -> dict:
+    from hexopt.levelling.fast_envelope import EnvelopeGeometry
+
     f = score.stance_figures(model)
-    env = envelope_of(model, yaws)
+    geo = EnvelopeGeometry.of(model, *model.stance())  # the envelope's and the rated slope's poses
+    env = envelope_of(model, yaws, geo)
     j = int(np.argmin(env.max_inclination))
     margins = env.stability_margin if env.stability_margin is not None else np.array([math.nan])
     return {"envelope_min_deg": math.degrees(float(env.max_inclination[j])),
@@ -111,7 +115,7 @@ def _figures(model, yaws, limits: score.Limits) -> dict:
             "torque_margin": 1.0 - f["stance_load_fraction"],
             "stance_load_fraction": f["stance_load_fraction"],
             "lift_load_fraction": f["lift_load_fraction"],
-            "slope_load_fraction": score.slope_load_fraction(model, env),
+            "slope_load_fraction": score.slope_load_fraction(model, env, geometry=geo),
             "stability_margin_mm": 1e3 * float(np.min(margins)),
             "stance_stability_margin_mm": 1e3 * f["stance_stability_margin"],
             "transmission_margin_deg": math.degrees(f["transmission_margin"]),

@@ -271,14 +271,16 @@ def _start(problem: Problem, model, start: dict, keys) -> tuple[np.ndarray, list
     and those poses' downhill legs."""
     from hexopt.design.evaluate import envelope_of
     from hexopt.design.score import slope_poses
+    from hexopt.levelling.fast_envelope import EnvelopeGeometry
 
     yaws = problem.yaws()
-    env = envelope_of(model, yaws)
     knees, hips = model.stance()
+    geo = EnvelopeGeometry.of(model, knees, hips)  # the envelope's and the rated slope's poses
+    env = envelope_of(model, yaws, geo)
     p_ext = kin.feet(model, kin.full_extension_knees(model), hips)
     normals = np.array([np.asarray(target_normal(a, y)).ravel() for a, y in zip(env.max_inclination, yaws)])
     c0 = np.max(normals @ p_ext.T, axis=1)
-    poses = slope_poses(model, env)
+    poses = slope_poses(model, env, geometry=geo)
     q0 = np.array([k for k, _, _ in poses]).T  # (legs, headings), column-major like ca.vec
     x0 = np.concatenate([[start["params"][k] for k in keys], env.max_inclination, c0,
                          [env.max_inclination.min()], q0.ravel(order="F")])

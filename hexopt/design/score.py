@@ -148,17 +148,18 @@ def rated_headings(n_yaw: int, headings: int = RATED_HEADINGS) -> np.ndarray:
     return np.unique(np.linspace(0, n_yaw, headings, endpoint=False).astype(int))
 
 
-def slope_poses(model, env, headings: int = RATED_HEADINGS) -> list[tuple[list[float], np.ndarray, int]]:
+def slope_poses(model, env, headings: int = RATED_HEADINGS, *,
+                geometry=None) -> list[tuple[list[float], np.ndarray, int]]:
     """(knees, gravity-up, downhill leg) of the levelled pose on the design's rated slope —
     its envelope's minimum, the slope it levels at every heading — at :func:`rated_headings`:
     the pose the levelling NLP takes (the plane through the downhill tip at full extension,
     :class:`hexopt.levelling.fast_envelope.EnvelopeGeometry`), under the gravity-up the body
-    then has; the hips at stance."""
+    then has; the hips at stance. ``geometry``: the stance's
+    :meth:`~hexopt.levelling.fast_envelope.EnvelopeGeometry.of`, when the caller has it."""
     from hexopt.levelling.fast_envelope import EnvelopeGeometry
     from hexopt.robot import tilt
 
-    knees0, hips = model.stance()
-    geo = EnvelopeGeometry.of(model, knees0, hips)
+    geo = EnvelopeGeometry.of(model, *model.stance()) if geometry is None else geometry
     pick = rated_headings(len(env.yaw), headings)
     up = geo.up(np.full(len(pick), float(np.min(env.max_inclination))), env.yaw[pick])
     d = geo.downhill(up)
@@ -170,14 +171,14 @@ def slope_poses(model, env, headings: int = RATED_HEADINGS) -> list[tuple[list[f
     return out
 
 
-def slope_load_fraction(model, env, headings: int = RATED_HEADINGS) -> float:
+def slope_load_fraction(model, env, headings: int = RATED_HEADINGS, *, geometry=None) -> float:
     """The most loaded knee's share of stall (six feet) levelled on the rated slope, the
-    worst of :func:`slope_poses`. On a slope the downhill legs carry more of the weight; a
-    knee near stall sags by most of its servo's proportional band and has no torque left to
-    move the body."""
+    worst of :func:`slope_poses` (``geometry`` as there). On a slope the downhill legs carry
+    more of the weight; a knee near stall sags by most of its servo's proportional band and has
+    no torque left to move the body."""
     hips = model.stance()[1]
     return max(float(statics.knee_loads(model, knees, hips, up).fractions.max())
-               for knees, up, _ in slope_poses(model, env, headings))
+               for knees, up, _ in slope_poses(model, env, headings, geometry=geometry))
 
 
 def _segment_points(a, b, n: int = _GAP_SAMPLES) -> np.ndarray:
