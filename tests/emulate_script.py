@@ -1,7 +1,14 @@
-"""The robot-path script of ``hexopt emulate maestro`` with CasADi, matplotlib and MuJoCo
-blocked, shared by the emulator tests and their twin half."""
+"""Shared by the emulator tests and their twin half: the robot-path script of ``hexopt emulate
+maestro`` with CasADi, matplotlib and MuJoCo blocked, and the 3-DOF robot's servo settings
+from its model file's numbers."""
 
+import math
 import textwrap
+import tomllib
+from pathlib import Path
+
+#: The 3-DOF reference robot's model file.
+FREENOVE = Path(__file__).resolve().parent.parent / "models" / "freenove_big_hexapod.toml"
 
 #: Runs ``hexopt emulate maestro`` for 0.5 s with those imports refused; prints its exit code.
 BLOCKED_RUN = textwrap.dedent("""
@@ -21,3 +28,21 @@ BLOCKED_RUN = textwrap.dedent("""
     assert not [m for m in sys.modules if m.split(".")[0] in BLOCKED]
     print("exit", code)
 """)
+
+
+def freenove_stance_pulses():
+    """Channel -> the stance's pulse (µs, quarter-µs) and (Min, Max) of each servo of the 3-DOF
+    robot, from its model file read as plain TOML: neutral_us + direction * us_per_rad * (stance
+    - neutral), the limits rounded outward to 16 µs."""
+    doc = tomllib.loads(FREENOVE.read_text())
+    out = {}
+    for leg, table in doc["legs"].items():
+        if not isinstance(table, dict):
+            continue
+        for joint in ("coxa", "femur", "tibia"):
+            s = table[f"{joint}_servo"]
+            turn = math.radians(doc["stance"][f"{joint}_deg"][leg] - s["neutral_deg"])
+            pulse = round((s["neutral_us"] + s["direction"] * s["us_per_rad"] * turn) * 4) / 4
+            limits = (16 * math.floor(s["min_us"] / 16), 16 * math.ceil(s["max_us"] / 16))
+            out[s["channel"]] = (pulse, limits)
+    return out

@@ -2,7 +2,10 @@
 
 ``hexopt emulate maestro [--channels 12|18|24] [--model FILE] [--device-number N]``
     Serves :class:`~hexopt.emulators.maestro_emulator.MaestroEmulator` (compact, Pololu and
-    Mini SSC protocols, user's guide §5) on a pty until Ctrl-C or SIGTERM. The first line of
+    Mini SSC protocols, user's guide §5) on a pty until Ctrl-C or SIGTERM, with the channel
+    count of ``--channels``, else the model file's ``[controller] channels`` (a Mini Maestro
+    24 for the Freenove robot's eighteen servos), else the smallest Mini Maestro the model's
+    servo channels fit (12 for the paper robot's). The first line of
     standard output is the port path (flushed at once), for scripts::
 
         coproc EMU (exec hexopt emulate maestro --model models/paper_hexapod.toml)
@@ -13,7 +16,7 @@
     ``--model`` every servo channel is set up as the README tells a builder
     (:func:`hexopt.emulators.maestro_settings.builder_settings`): Min/Max covering the
     calibrated limits, "On startup or error" = Go to the model's stance, where the servos
-    start.
+    start, for either leg kind (hips and knees, or coxas, femurs and tibias).
 
 Needs neither CasADi, matplotlib nor MuJoCo (nor pyserial: it opens no serial port), so it
 runs on the onboard install. Exit code 0 when stopped by a signal, 2 for a bad model or
@@ -44,8 +47,8 @@ def add_emulate_parser(subparsers):
                     "protocols) on a pseudo-terminal in real time. Prints the port path on "
                     "the first line of standard output, runs until Ctrl-C or SIGTERM.")
     m.add_argument("--channels", type=int, choices=MINI_MAESTRO_CHANNELS, default=None,
-                   help="channel count (default 12, or the smallest Mini Maestro the model's "
-                        "channels fit)")
+                   help="channel count (default: the model's [controller] channels, else the "
+                        "smallest Mini Maestro the model's channels fit, else 12)")
     m.add_argument("--model", metavar="FILE",
                    help="set each servo channel's Min/Max and home (Go to the stance) from "
                         "this model's servo calibrations")
@@ -65,10 +68,23 @@ def _settings(args):
     if args.model:
         from hexopt.robot.model import load_model
 
-        settings = builder_settings(load_model(args.model), args.channels, on_error="go to")
+        model = load_model(args.model)
+        n = args.channels if args.channels is not None else _declared_channels(args.model)
+        settings = builder_settings(model, n, on_error="go to")
     else:
         settings = MaestroSettings.factory(args.channels or 12)
     return dataclasses.replace(settings, device_number=args.device_number)
+
+
+def _declared_channels(path):
+    """The channel count the model file's ``[controller]`` gives its Maestro, or None (no
+    such key: the smallest Mini Maestro the servos fit). The file has been loaded, so it
+    parses and the count is a Maestro's."""
+    import tomllib
+
+    with open(path, "rb") as f:
+        table = tomllib.load(f).get("controller", {})
+    return table.get("channels") if table.get("kind", "maestro") == "maestro" else None
 
 
 def _describe(settings, port, model):

@@ -26,7 +26,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from hexopt.robot.leg_kinds import require_rod_linkage
+from hexopt.robot.leg_kinds import ROD_LINKAGE_2DOF
+
 
 #: "On startup or error" modes (§4.b); a float home (µs) is "Go to".
 HOME_OFF = "off"
@@ -172,7 +173,7 @@ def channel_limits_covering(min_us, max_us):
 
 def builder_settings(model, n_channels=None, *, on_error="go to", home_angles=None):
     """The Channel Settings the README ("Pololu Mini Maestro 12 (servos)") tells a builder to
-    make for ``model``.
+    make for ``model``, of either leg kind.
 
     Every servo channel: Min/Max covering the servo's calibrated pulse limits (rounded outward
     to 16 µs), "On startup or error" = Go to the pulse of ``home_angles`` (default the model's
@@ -187,14 +188,15 @@ def builder_settings(model, n_channels=None, *, on_error="go to", home_angles=No
         Default: the smallest Mini Maestro with every servo's channel.
     on_error : {"go to", "ignore"}
         The servo channels' "On startup or error".
-    home_angles : (knees, hips), optional
-        Each (6,) rad; default ``model.stance()``. None entries are not allowed.
+    home_angles : optional
+        The joint angles to home to, rad: ``(knees, hips)``, each (6,), for rod-linkage legs;
+        (6, 3) rows the legs, columns (coxa, femur, tibia), for serial legs (the twin's
+        layout). Default the model's stance. None entries are not allowed.
 
     Returns
     -------
     MaestroSettings
     """
-    require_rod_linkage(model, "the Maestro emulator's settings")  # homes knees and hips
     needed = 1 + max(cal.channel for cal in model.servos)
     n = mini_maestro_for(needed) if n_channels is None else int(n_channels)
     if n < needed:
@@ -202,12 +204,26 @@ def builder_settings(model, n_channels=None, *, on_error="go to", home_angles=No
                          f"has none (use {mini_maestro_for(needed)} channels)")
     if on_error not in ("go to", "ignore"):
         raise ValueError(f"on_error {on_error!r}: 'go to' or 'ignore'")
-    knees, hips = model.stance() if home_angles is None else home_angles
     chans = [ChannelSettings() for _ in range(n)]
-    for k, leg in enumerate(model.legs):
-        for cal, angle in ((leg.knee_servo, knees[k]), (leg.hip_servo, hips[k])):
+    for leg, angles in zip(model.legs, _home_angles(model, home_angles)):
+        for joint, angle in zip(leg.joint_names, angles):
+            cal = leg.servo(joint)
             lo, hi = channel_limits_covering(cal.min_us, cal.max_us)
             home = min(max(round(float(cal.pulse_us(angle)) * 4) / 4, cal.min_us), cal.max_us)
             chans[cal.channel] = ChannelSettings(
                 min_us=lo, max_us=hi, home=home if on_error == "go to" else HOME_IGNORE)
     return MaestroSettings(channels=tuple(chans))
+
+
+def _home_angles(model, home_angles):
+    """Each leg's home angles in its ``joint_names`` order, rad (a list per leg)."""
+    if home_angles is None:
+        return [[leg.stance_angle(j) for j in leg.joint_names] for leg in model.legs]
+    if getattr(model, "leg_kind", ROD_LINKAGE_2DOF) == ROD_LINKAGE_2DOF:
+        knees, hips = home_angles
+        return [[hips[k], knees[k]] for k in range(len(model.legs))]
+    rows = [list(map(float, row)) for row in home_angles]
+    if len(rows) != len(model.legs) or any(len(r) != len(model.joint_names) for r in rows):
+        raise ValueError(f"home_angles: one row of {len(model.joint_names)} angles "
+                         f"({', '.join(model.joint_names)}) per leg")
+    return rows

@@ -8,9 +8,11 @@ import signal
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from conftest import MODEL_PATH, ROOT
+from emulate_script import FREENOVE, freenove_stance_pulses
 
 
 def hexopt(*args, timeout=60):
@@ -91,6 +93,30 @@ def test_factory_settings_without_a_model_and_the_channel_count():
     assert code == 0 and "factory settings" in err and "#      17     992    2000  Off" in err
 
 
+@pytest.mark.slow
+def test_the_3dof_robot_gets_the_mini_maestro_24_its_model_names_homed_to_its_stance():
+    """``--model`` of the Freenove robot: its ``[controller] channels = 24``, every coxa, femur
+    and tibia at its stance pulse from start-up (the file's own numbers), the Min/Max clamps,
+    the six spare channels off."""
+    emu = Emulator("--model", str(FREENOVE))
+    try:
+        r = hexopt("servo", "--port", emu.port, "--status", "--channels", "24")
+        assert r.returncode == 0, r.stderr
+        want = freenove_stance_pulses()
+        assert status_positions(r.stdout) == {c: want[c][0] if c in want else 0.0 for c in range(24)}
+        r = hexopt("servo", "--port", emu.port, "--channel", "10", "--us", "2700", "--limits", "1000", "3000")
+        # (RF femur: beyond its Max 2608, which the Maestro clamps to)
+        assert r.returncode == 0, r.stderr
+        r = hexopt("servo", "--port", emu.port, "--status", "--channels", "24")
+        assert status_positions(r.stdout)[10] == want[10][1][1] == 2608.0
+        code, out, err = emu.stop()
+    finally:
+        emu.kill()
+    assert code == 0 and out == "" and "Traceback" not in err
+    assert "# emulated Mini Maestro 24 on " + emu.port in err
+    assert "#      17    1088    2400  Go to 1850.00 us" in err and "#      23     992    2000  Off" in err
+
+
 @pytest.mark.parametrize("args,message", [
     (["emulate", "maestro", "--channels", "7"], "invalid choice: 7"),
     (["emulate", "maestro", "--device-number", "128"], "must be an integer in 0..127"),
@@ -99,7 +125,10 @@ def test_factory_settings_without_a_model_and_the_channel_count():
     (["servo", "--device-number", "-1", "--status"], "must be an integer in 0..127"),
     (["level", "--port", "/dev/null", "--device-number", "200"], "must be an integer in 0..127"),
     (["calibrate", "--port", "/dev/null", "--device-number", "x"], "not an integer: 'x'"),
-], ids=["channels", "emulated-device-number", "model", "no-device", "servo", "level", "calibrate"])
+    (["emulate", "maestro", "--model", "models/freenove_big_hexapod.toml", "--channels", "12"],
+     "uses channel 17: a 12-channel Maestro has none (use 18 channels)"),
+], ids=["channels", "emulated-device-number", "model", "no-device", "servo", "level", "calibrate",
+        "3dof-on-12-channels"])
 def test_bad_arguments_are_one_error_line(args, message):
     r = hexopt(*args)
     assert r.returncode == 2 and r.stdout == ""
@@ -165,3 +194,93 @@ def test_level_on_the_robot_path_speaks_the_pololu_protocol(model, tmp_path, mon
     else:
         assert err.count("\n") == 1 and "is 13 not the Maestro's device number" in err
         assert len(emu.commands) == 0
+
+
+def emulated_settings(*args):
+    """The settings ``hexopt emulate maestro ARGS`` serves (its own parser and set-up)."""
+    from hexopt.cli import build_parser
+    from hexopt.cli.emulate import _settings
+
+    return _settings(build_parser().parse_args(["emulate", "maestro", *args]))
+
+
+@pytest.mark.parametrize("device,code", [(12, 0), (13, 2)], ids=["its-number", "another-number"])
+def test_level_of_the_3dof_robot_on_the_robot_path_speaks_the_pololu_protocol(
+        freenove_build, tmp_path, capsys, level_i2c_bus, device, code):
+    """As the 2-DOF test above, with the Freenove robot against the Maestro ``hexopt emulate
+    maestro --model`` sets up for it (24 channels, Go to the stance): device 12 answers and
+    the run is done, device 13 is one error line."""
+    import json
+
+    from hexopt.cli import main
+    from hexopt.clock import RealClock
+    from hexopt.emulators import MaestroEmulator, PtyMaestroServer
+
+    level_i2c_bus(accel_noise_std_m_s2=0.03, gyro_noise_std_rad_s=0.001)
+    emu = MaestroEmulator(clock=RealClock(), settings=emulated_settings("--model", str(FREENOVE)))
+    wire = Recording(emu)
+    summary = tmp_path / "run.json"
+    with PtyMaestroServer(wire) as server:
+        got = main(["level", "--port", server.port_path, "--device-number", str(device),
+                    "--i2c-bus", "3", "--model", str(FREENOVE), "--summary", str(summary)])
+    err = capsys.readouterr().err
+    assert got == code
+    assert wire.raw.count(0xAA) == wire.raw.count(bytes([0xAA, device])) > 0
+    if device == 12:
+        assert json.loads(summary.read_text())["outcome"] == "done"
+        assert len(emu.commands) == wire.raw.count(0xAA) and emu.errors == 0
+    else:
+        assert err.count("\n") == 1 and "is 13 not the Maestro's device number" in err
+        assert len(emu.commands) == 0
+
+
+def test_a_tilted_3dof_robot_moves_its_eighteen_servos_along_the_body_path(freenove_build, capsys,
+                                                                            monkeypatch):
+    """An MPU-6050 that reads 2 deg of roll and never changes, on the robot path against the
+    emulated Maestro 24: the loop drives all eighteen channels, inside each one's Min/Max, to a
+    pose whose feet (by the file's servo maps, through the kinematics) are the stance's feet
+    moved rigidly (their distances kept) and the ground 2 deg off the body's level; then, the body having not moved, the response
+    check's one error line."""
+    import smbus2
+
+    from hexopt.cli import main
+    from hexopt.clock import RealClock
+    from hexopt.emulators import MaestroEmulator, Mpu6050Emulator, PtyMaestroServer
+    from conftest import sent_targets
+    from hexopt.robot import serial_leg as sl
+    from hexopt.robot.model import load_model
+
+    tilt = np.radians(2.0)
+
+    class Bus(Mpu6050Emulator):
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.close()
+
+    up = 9.81 * np.array([0.0, np.sin(tilt), np.cos(tilt)])
+    monkeypatch.setattr(smbus2, "SMBus", lambda n: Bus(lambda t: (up, np.zeros(3)), clock=RealClock(),
+                                                       seed=1, accel_noise_std_m_s2=0.03,
+                                                       gyro_noise_std_rad_s=0.001))
+    serial = load_model(FREENOVE)
+    emu = MaestroEmulator(clock=RealClock(), settings=emulated_settings("--model", str(FREENOVE)))
+    with PtyMaestroServer(emu) as server:
+        got = main(["level", "--port", server.port_path, "--i2c-bus", "3", "--model", str(FREENOVE)])
+    err = capsys.readouterr().err
+    assert got == 2 and [line for line in err.splitlines() if line.startswith("error:")] == [
+        line for line in err.splitlines() if "the body did not respond as commanded" in line]
+    sent = sent_targets(emu.commands)
+    assert {c for c, _ in sent} == set(range(18)) and emu.errors == 0
+    limits = {c: lim for c, (_, lim) in freenove_stance_pulses().items()}
+    assert all(limits[c][0] <= us <= limits[c][1] for c, us in sent)
+    last = dict(sent)
+    feet = np.array([sl.foot_position(leg, [leg.servo(j).angle_rad(last[leg.servo(j).channel])
+                                            for j in leg.joint_names]) for leg in serial.legs])
+    stance = np.array([sl.foot_position(leg, leg.stance) for leg in serial.legs])
+    pairs = np.triu_indices(6, 1)
+    distances = lambda f: np.linalg.norm(f[:, None] - f[None], axis=-1)[pairs]  # noqa: E731
+    assert np.max(np.abs(distances(feet) - distances(stance))) < 0.2e-3  # m: the feet stood still
+    normal = np.linalg.svd(feet - feet.mean(axis=0))[2][-1]
+    normal *= np.sign(normal[2])  # the ground's up, body frame: the body rolled 2 deg off it
+    assert normal == pytest.approx([0.0, -np.sin(tilt), np.cos(tilt)], abs=5e-4)

@@ -10,10 +10,13 @@ The tests that run the twin are in tests/twin/test_maestro_protocols_twin.py."""
 
 import math
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import hexopt
+from emulate_script import FREENOVE, freenove_stance_pulses
 from hexopt.emulators import ManualClock, MaestroEmulator
 from hexopt.emulators.maestro_settings import (ChannelSettings, MaestroSettings,
                                                builder_settings, channel_limits_covering)
@@ -444,6 +447,27 @@ def test_builder_settings_cover_each_calibrated_limit_in_16_us_steps(model):
             assert c.min_us % 16 == 0 and c.max_us % 16 == 0
             assert c.home == pytest.approx(cal.pulse_us(angle), abs=0.125)
     assert len(s.channels) == 12 and s.device_number == 12
+
+
+@pytest.mark.parametrize("n", [None, 18, 24])
+def test_builder_settings_of_the_3dof_robot_home_its_eighteen_servos_to_the_stance(n):
+    """Coxa, femur and tibia of every leg: Min/Max covering the limits, Go to the stance; the
+    channels past the eighteenth as shipped."""
+    serial = hexopt.load_model(FREENOVE)
+    s = builder_settings(serial, n)
+    want = freenove_stance_pulses()
+    assert sorted(want) == list(range(18)) and len(s.channels) == (n or 18)
+    for channel, (pulse, (lo, hi)) in want.items():
+        c = s.channels[channel]
+        assert (c.home, c.min_us, c.max_us) == (pulse, lo, hi), channel
+    assert all(c == ChannelSettings() for c in s.channels[18:])
+    turned = np.array([leg.stance for leg in serial.legs]) + np.radians([5.0, -3.0, 2.0])
+    homes = builder_settings(serial, n, on_error="go to", home_angles=turned)
+    rf_tibia = serial.leg("RF").tibia_servo  # direction +1, 10 us per degree
+    assert homes.channels[rf_tibia.channel].home == pytest.approx(want[rf_tibia.channel][0] + 20.0,
+                                                                   abs=0.125)
+    with pytest.raises(ValueError, match="uses channel 17: a 12-channel Maestro has none"):
+        builder_settings(serial, 12)
 
 
 @pytest.mark.parametrize("lo,hi,expect", [(1080.0, 1920.0, (1072.0, 1920.0)),
