@@ -29,8 +29,38 @@ EVENTS = ("start", "pose", "gyro_bias", "levelling", "measure", "solve", "comman
           "fault", "interrupted", "end")
 
 
+#: The joints the leading ``knee_<LEG>_deg``, ``hip_<LEG>_deg`` columns carry (the rod-linkage
+#: leg's); a log's other joints get their own columns (:func:`joint_columns`).
+KNEE_HIP = ("hip", "knee")
+
+
 class RunLogError(HexoptError):
     """The run's log cannot be written (the message names the file and the OS error)."""
+
+
+@dataclass(frozen=True)
+class JointRow:
+    """A row's pose beyond the knee and hip columns: every joint of the legs as commanded.
+
+    Attributes
+    ----------
+    angles : dict
+        ``{joint: (6,) array}``, rad, legs in the log's ``leg_names`` order.
+    pulses : dict
+        ``{joint: (6,) array}``, µs: the pulse the controller was last sent (or read back) on
+        each joint's channel; NaN where none has been.
+    """
+
+    angles: dict
+    pulses: dict
+
+
+def joint_columns(leg_names, joint_names) -> list:
+    """The CSV columns of the joints beyond :data:`KNEE_HIP` (a 3-DOF leg's coxa, femur, tibia):
+    ``<joint>_<LEG>_deg`` for each joint, then ``<joint>_<LEG>_us`` for each, legs in order."""
+    extra = [j for j in joint_names if j not in KNEE_HIP]
+    return ([f"{j}_{n}_deg" for j in extra for n in leg_names]
+            + [f"{j}_{n}_us" for j in extra for n in leg_names])
 
 
 @dataclass
@@ -80,10 +110,13 @@ class RunLog:
     """CSV log of a run: one row per sample or event, flushed as it goes.
 
     Columns: ``t_s, roll_deg, pitch_deg, iteration, knee_<LEG>_deg..., hip_<LEG>_deg...,
-    event, detail``, then the ``columns`` given (``hexopt walk``: the gait phase, the swinging
-    leg and, on the twin, the body's position), each filled on every row by the callable
-    :meth:`set_source` gave it (empty until then). Roll and pitch are the paper's (eqs. 1–2,
-    IMU axes).
+    event, detail`` (every log: NaN knees and hips for legs without them), then for legs with
+    other joints (``joint_names`` of a 3-DOF model) :func:`joint_columns`
+    (``coxa_<LEG>_deg..., femur_..., tibia_..., coxa_<LEG>_us..., ...``: the commanded angles,
+    deg, and pulses, µs), then the ``columns`` given (``hexopt walk``: the gait phase, the
+    swinging leg and, on the twin, the body's position), each filled on every row by the
+    callable :meth:`set_source` gave it (empty until then). Roll and pitch are the paper's
+    (eqs. 1–2, IMU axes).
 
     Attributes
     ----------
@@ -100,7 +133,8 @@ class RunLog:
     sinks : list
         More writers of the same rows (:class:`hexopt.record_mcap.McapSink`): each gets
         ``write(t, roll, pitch, iteration, knees, hips, event, detail, sample)`` for every row
-        (``sample``: the IMU sample of a ``sample`` row, else None), before the CSV, and
+        (``sample``: the IMU sample of a ``sample`` row, else None), plus ``joints=`` (the
+        row's :class:`JointRow`) in a log with :func:`joint_columns`, before the CSV, and
         ``close()`` with the log; a sink that fails raises :class:`RunLogError` once itself.
 
     Raises
@@ -109,16 +143,18 @@ class RunLog:
         The file cannot be opened or its header written.
     """
 
-    def __init__(self, path, leg_names, sinks=(), columns=()):
+    def __init__(self, path, leg_names, sinks=(), columns=(), joint_names=KNEE_HIP):
         self.path = str(path) if path else None
         self.leg_names = tuple(leg_names)
         self.sinks = list(sinks)
         self.columns = tuple(columns)
+        #: The joints of :func:`joint_columns` (none for rod-linkage legs), in column order.
+        self.joint_names = tuple(j for j in joint_names if j not in KNEE_HIP)
         self._sources = {}
         self.header = (["t_s", "roll_deg", "pitch_deg", "iteration"]
                        + [f"knee_{n}_deg" for n in self.leg_names]
                        + [f"hip_{n}_deg" for n in self.leg_names] + ["event", "detail"]
-                       + list(self.columns))
+                       + joint_columns(self.leg_names, self.joint_names) + list(self.columns))
         self.rows = 0
         self.dropped = 0
         self.error = None
@@ -159,9 +195,11 @@ class RunLog:
                 pass
         self._f = self._w = None
 
-    def write(self, t, roll, pitch, iteration, knees, hips, event, detail="", sample=None) -> None:
+    def write(self, t, roll, pitch, iteration, knees, hips, event, detail="", sample=None,
+              joints: JointRow | None = None) -> None:
         """Write one row and flush it (and hand it to every sink; ``sample``: the IMU sample
-        of a ``sample`` row, for the sinks).
+        of a ``sample`` row, for the sinks; ``joints``: the pose for :func:`joint_columns`,
+        None: NaN there).
 
         A row goes to every writer or to none: a stop signal (:class:`hexopt.stop_signals.
         StopSignals`) arriving while it is written is raised once the CSV has it too
@@ -176,31 +214,42 @@ class RunLog:
         KeyboardInterrupt
             A stop signal arrived while the row was written (the row is complete).
         """
+        more = {"joints": joints} if self.joint_names else {}
         with deferred():
             sink_error = interrupted = None
             for sink in self.sinks:
                 try:
-                    sink.write(t, roll, pitch, iteration, knees, hips, event, detail, sample)
+                    sink.write(t, roll, pitch, iteration, knees, hips, event, detail, sample, **more)
                 except RunLogError as exc:
                     sink_error = sink_error or exc
                 except KeyboardInterrupt as exc:
                     interrupted = interrupted or exc
             try:
-                self._write_csv(t, roll, pitch, iteration, knees, hips, event, detail)
+                self._write_csv(t, roll, pitch, iteration, knees, hips, event, detail, joints)
             finally:
                 if interrupted is not None:
                     raise interrupted
             if sink_error is not None:
                 raise sink_error
 
-    def _write_csv(self, t, roll, pitch, iteration, knees, hips, event, detail) -> None:
+    def _joint_cells(self, joints: JointRow | None) -> list:
+        """The :func:`joint_columns` cells: angles with 4 decimals (deg), pulses with 2 (µs)."""
+        n = len(self.leg_names)
+        nan = [math.nan] * n
+        angles = [f"{math.degrees(q):.4f}" for j in self.joint_names
+                  for q in (nan if joints is None else joints.angles[j])]
+        return angles + [f"{us:.2f}" for j in self.joint_names
+                         for us in (nan if joints is None else joints.pulses[j])]
+
+    def _write_csv(self, t, roll, pitch, iteration, knees, hips, event, detail, joints=None) -> None:
         self.last_t, self.last_event = t, event
         if self.error is not None:
             self.dropped += 1
             return
         row = ([f"{t:.4f}", f"{math.degrees(roll):.5f}", f"{math.degrees(pitch):.5f}", iteration]
                + [f"{math.degrees(q):.4f}" for q in knees] + [f"{math.degrees(q):.4f}" for q in hips]
-               + [event, detail] + (self._extra() if self.columns else []))
+               + [event, detail] + (self._joint_cells(joints) if self.joint_names else [])
+               + (self._extra() if self.columns else []))
         if self._w is not None:
             try:
                 self._w.writerow(row)

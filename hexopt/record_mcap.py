@@ -6,13 +6,14 @@
 (CDR, ``ros2msg`` schemas, the ``ros2`` MCAP profile), so ``ros2 bag`` (the MCAP storage
 plugin) and Foxglove open the run next to the rest of a robot's data:
 
-=================  ==============================  ============================================
-topic              type                            one message per
-=================  ==============================  ============================================
-``/imu/data``      ``sensor_msgs/msg/Imu``         ``sample`` row
-``/joint_states``  ``sensor_msgs/msg/JointState``  ``sample`` row
-``/rosout``        ``rcl_interfaces/msg/Log``      event row (every other row)
-=================  ==============================  ============================================
+==================  ==============================  ============================================
+topic               type                            one message per
+==================  ==============================  ============================================
+``/imu/data``       ``sensor_msgs/msg/Imu``         ``sample`` row
+``/joint_states``   ``sensor_msgs/msg/JointState``  ``sample`` row
+``/rosout``         ``rcl_interfaces/msg/Log``      event row (every other row)
+``/servo_pulses``   ``sensor_msgs/msg/JointState``  ``sample`` row (3-DOF legs only)
+==================  ==============================  ============================================
 
 ``/imu/data`` (frame ``imu_link``, the IMU's own axes): ``linear_acceleration`` is the
 sample's specific force, m/s² (the calibration's IMU correction applied, as the runner used
@@ -28,7 +29,12 @@ acceleration variances are the MPU-6050's noise at the driver's DLPF (:data:`TIL
 the rate and acceleration covariances (no estimate).
 
 ``/joint_states``: names ``<LEG>_knee`` then ``<LEG>_hip`` (the model's leg names), positions
-in rad: the pose the runner holds at that row (no velocity, no effort).
+in rad: the pose the runner holds at that row (no velocity, no effort); NaN for legs without
+knees and hips. A sink made with other ``joint_names`` (a 3-DOF model's coxa, femur, tibia)
+appends ``<LEG>_<joint>`` for each of them, joint by joint (``LF_coxa … RR_coxa, LF_femur …``),
+and writes a fourth stream, :data:`PULSES_TOPIC` (``sensor_msgs/msg/JointState``, the same
+names, ``position`` the pulse each joint's channel was last sent or read back, µs, not rad:
+NaN before any), one message per ``sample`` row.
 
 ``/rosout``: ``name`` ``hexopt``, ``function`` the event (:data:`hexopt.record.EVENTS`),
 ``msg`` ``"<event>: <detail>"`` plus a tail ``" (roll R deg, pitch P deg, iteration N)"``
@@ -64,6 +70,10 @@ from hexopt.record import RunLogError
 #: The streams (topic -> ROS 2 type).
 TOPICS = {"/imu/data": "sensor_msgs/msg/Imu", "/joint_states": "sensor_msgs/msg/JointState",
           "/rosout": "rcl_interfaces/msg/Log"}
+#: The pulses' stream of a sink with joints beyond the knees and hips (a JointState in µs).
+PULSES_TOPIC = "/servo_pulses"
+#: The joints the knee and hip names of ``/joint_states`` carry.
+KNEE_HIP = ("hip", "knee")
 #: frame_id of the IMU messages (the IMU's own axes: hexopt.robot.model.Model.imu_rotation
 #: turns them into the body frame).
 IMU_FRAME = "imu_link"
@@ -270,6 +280,9 @@ class McapSink:
         clock's zero). Kept in the ``hexopt`` metadata record.
     metadata : dict of str, optional
         More ``hexopt`` metadata (model name, robot or twin).
+    joint_names : sequence of str, optional
+        The model's joints (``Model.joint_names``); those beyond the knee and hip get their
+        own ``/joint_states`` names and the :data:`PULSES_TOPIC` stream.
 
     Attributes
     ----------
@@ -286,16 +299,22 @@ class McapSink:
         The file cannot be created.
     """
 
-    def __init__(self, path, leg_names, *, clock_offset_s: float = 0.0, metadata=None):
+    def __init__(self, path, leg_names, *, clock_offset_s: float = 0.0, metadata=None,
+                 joint_names=KNEE_HIP):
         require_mcap("--mcap", packages=PACKAGES[:1])
         from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
         from mcap.writer import CompressionType, Writer
 
         self.path = str(path)
         self.leg_names = tuple(leg_names)
-        self.joint_names = [f"{n}_knee" for n in self.leg_names] + [f"{n}_hip" for n in self.leg_names]
+        #: The joints beyond the knee and hip (none for rod-linkage legs).
+        self.more_joints = tuple(j for j in joint_names if j not in KNEE_HIP)
+        self._more_names = [f"{n}_{j}" for j in self.more_joints for n in self.leg_names]
+        self.joint_names = ([f"{n}_knee" for n in self.leg_names] + [f"{n}_hip" for n in self.leg_names]
+                            + self._more_names)
+        self.topics = {**TOPICS, PULSES_TOPIC: TOPICS["/joint_states"]} if self.more_joints else TOPICS
         self.offset_ns = int(round(clock_offset_s * 1e9))
-        self.counts = dict.fromkeys(TOPICS, 0)
+        self.counts = dict.fromkeys(self.topics, 0)
         self.dropped = 0
         self.error = None
         self._f = self._w = None
@@ -306,7 +325,7 @@ class McapSink:
             self._w = Writer(self._f, chunk_size=1 << 30, compression=CompressionType.NONE)
             self._w.start(profile=Profile.ROS2, library="hexopt")
             self._channels = {}
-            for topic, kind in TOPICS.items():
+            for topic, kind in self.topics.items():
                 schema = self._w.register_schema(kind, SchemaEncoding.ROS2, MSGDEFS[kind].encode())
                 self._channels[topic] = self._w.register_channel(topic, MessageEncoding.CDR, schema)
             meta = {"clock_offset_ns": str(self.offset_ns), "leg_names": ",".join(self.leg_names),
@@ -325,10 +344,11 @@ class McapSink:
                 pass
         self._f = self._w = None
 
-    def write(self, t, roll, pitch, iteration, knees, hips, event, detail="", sample=None) -> None:
+    def write(self, t, roll, pitch, iteration, knees, hips, event, detail="", sample=None,
+              joints=None) -> None:
         """Write one row's messages and flush them (the arguments of
         :meth:`hexopt.record.RunLog.write`; ``sample``: the :class:`hexopt.imu.ImuSample` of a
-        ``sample`` row).
+        ``sample`` row; ``joints``: its :class:`hexopt.record.JointRow`, None: NaN).
 
         Raises
         ------
@@ -342,9 +362,11 @@ class McapSink:
         try:
             if event == "sample":
                 self._put("/imu/data", _imu(ns, roll, pitch, sample), ns)
-                self._put("/joint_states", _Cdr().stamp(ns).string("").string_seq(self.joint_names)
-                          .f64_seq([float(q) for q in knees] + [float(q) for q in hips])
-                          .f64_seq(()).f64_seq(()).buf, ns)
+                angles, pulses = self._more(joints)
+                self._put("/joint_states", _joint_state(ns, self.joint_names, [float(q) for q in knees]
+                                                        + [float(q) for q in hips] + angles), ns)
+                if self.more_joints:
+                    self._put(PULSES_TOPIC, _joint_state(ns, self._more_names, pulses), ns)
             else:
                 self._put("/rosout", _log(ns, roll, pitch, iteration, event, detail), ns)
             self._w.flush()
@@ -354,6 +376,16 @@ class McapSink:
             self.dropped += 1
             self._abandon()
             raise RunLogError(self.error) from None
+
+    def _more(self, joints) -> tuple[list, list]:
+        """The angles (rad) and pulses (µs) of :attr:`more_joints`, in name order."""
+        if not self.more_joints:
+            return [], []
+        if joints is None:
+            nan = [math.nan] * len(self._more_names)
+            return nan, nan
+        return ([float(v) for j in self.more_joints for v in joints.angles[j]],
+                [float(v) for j in self.more_joints for v in joints.pulses[j]])
 
     def _put(self, topic, data, ns) -> None:
         self._w.add_message(self._channels[topic], log_time=ns, data=bytes(data), publish_time=ns,
@@ -392,6 +424,11 @@ def _imu(ns, roll, pitch, sample) -> bytearray:
         g_cov = a_cov = _NO_ESTIMATE
     return (_Cdr().stamp(ns).string(IMU_FRAME).f64s(q).f64s(q_cov).f64s(gyro).f64s(g_cov)
             .f64s(accel).f64s(a_cov).buf)
+
+
+def _joint_state(ns, names, positions) -> bytearray:
+    """sensor_msgs/msg/JointState, CDR: names and positions, no velocity, no effort."""
+    return _Cdr().stamp(ns).string("").string_seq(names).f64_seq(positions).f64_seq(()).f64_seq(()).buf
 
 
 def _log(ns, roll, pitch, iteration, event, detail) -> bytearray:

@@ -28,7 +28,7 @@ def read_mcap(path):
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
         out = {t: [] for t in TOPICS}
         for _, channel, message, ros in reader.iter_decoded_messages(log_time_order=False):
-            out[channel.topic].append((message.log_time, ros))
+            out.setdefault(channel.topic, []).append((message.log_time, ros))  # 3-DOF: /servo_pulses
     return summary, header.profile, meta, out
 
 

@@ -114,7 +114,7 @@ class _ProbeEvents:
     def __init__(self):
         self.probes, self.unprobed = 0, []
 
-    def write(self, t, roll, pitch, iteration, knees, hips, event, detail, sample) -> None:
+    def write(self, t, roll, pitch, iteration, knees, hips, event, detail, sample, joints=None) -> None:
         if event == "probe":
             self.probes += 1
         elif event == "give_up":

@@ -100,6 +100,23 @@ class PoseLedger:
         nan = np.full(len(self.model.leg_names), math.nan)
         return nan, nan
 
+    def logged_joints(self):
+        """The log's :class:`~hexopt.record.JointRow` for the joints beyond the knee and hip
+        columns (a 3-DOF leg's coxa, femur, tibia): the angles held and each channel's pulse
+        held (NaN before one was sent or read); None for rod-linkage legs, whose knee and hip
+        columns say it all."""
+        from hexopt.record import KNEE_HIP, JointRow
+
+        names = [j for j in self.joints if j not in KNEE_HIP]
+        if not names:
+            return None
+        held = self.held_us or {}
+        pulses = {j: np.full(len(self.model.leg_names), math.nan) for j in names}
+        for joint, leg, cal, _ in self.servo_map.joints:
+            if joint in pulses:
+                pulses[joint][leg] = held.get(cal.channel, math.nan)
+        return JointRow(angles={j: self.joints[j].copy() for j in names}, pulses=pulses)
+
     def channel_names(self) -> dict:
         """``{channel: joint name}`` of every joint channel."""
         return {cal.channel: cal.name for _, _, cal, _ in self.servo_map.joints}

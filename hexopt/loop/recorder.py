@@ -1,6 +1,7 @@
 """The recorder: the run's log rows (CSV, and MCAP behind it), its events and its summary.
 
-Every row carries the pose the servos should hold (:class:`~hexopt.loop.ledger.PoseLedger`)
+Every row carries the pose the servos should hold (:class:`~hexopt.loop.ledger.PoseLedger`:
+the knee and hip columns, and a 3-DOF leg's joints and pulses where the log has their columns)
 and the iteration; every event is also handed to ``on_event`` (the twin starts its ground
 motion on ``"levelling"``).
 """
@@ -36,13 +37,20 @@ class Recorder:
 
     def event(self, event: str, detail: str = "", roll=float("nan"), pitch=float("nan")) -> None:
         """One event row (roll and pitch: the paper's, rad, or NaN)."""
-        self.log.write(self.now(), roll, pitch, self.iteration, *self.ledger.logged(), event, detail)
+        self.log.write(self.now(), roll, pitch, self.iteration, *self.ledger.logged(), event, detail,
+                       **self._joints())
         if self.on_event is not None:
             self.on_event(event, self.now())
 
     def sample(self, sample, roll: float, pitch: float) -> None:
         """One sample row (the trace's roll and pitch, rad)."""
-        self.log.write(sample.t_s, roll, pitch, self.iteration, *self.ledger.logged(), "sample", sample=sample)
+        self.log.write(sample.t_s, roll, pitch, self.iteration, *self.ledger.logged(), "sample",
+                       sample=sample, **self._joints())
+
+    def _joints(self) -> dict:
+        """``joints=`` for a log with per-joint columns beyond the knees and hips (else nothing:
+        the 2-DOF rows as they always were)."""
+        return {"joints": self.ledger.logged_joints()} if getattr(self.log, "joint_names", ()) else {}
 
     def note(self, event: str, detail: str) -> None:
         """An event while the run ends: a log that fails now only adds to the message (and

@@ -127,7 +127,7 @@ def twin_session(model, *, inclination: float, yaw: float, truth: Callable, seed
     own_log = log is None
     if own_log:
         extra = {} if log_columns is None else {"columns": log_columns}
-        log = RunLog(log_path, model.leg_names, **extra)
+        log = RunLog(log_path, model.leg_names, joint_names=model.joint_names, **extra)
     try:
         with _settled_twin(model, inclination, yaw, seed, build, twin_options or {}, fault_set,
                            log, video, video_band) as (twin, recorder):

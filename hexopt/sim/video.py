@@ -268,7 +268,8 @@ class VideoRecorder:
             self._emit()
         self.render_s += self._perf() - t0
 
-    def write(self, t, roll, pitch, iteration, knees, hips, event, detail="", sample=None) -> None:
+    def write(self, t, roll, pitch, iteration, knees, hips, event, detail="", sample=None,
+              joints=None) -> None:
         """A :class:`hexopt.record.RunLog` sink: remember what the runner logged last."""
         if math.isfinite(roll) and math.isfinite(pitch):
             self._measured = (roll, pitch)
