@@ -140,7 +140,11 @@ def _add_ground(view: _ImuView, args, port_factory, stack: ExitStack) -> None:
     """``--ground``: the calibration, and where the legs' pose comes from (the Maestro on
     ``--port``, opened here and closed by ``stack``, or the model's stance)."""
     from hexopt.cli.imu_ground import calibrated, maestro_pose_reader
+    from hexopt.robot.leg_kinds import SERIAL_3DOF
 
+    if getattr(view.model, "leg_kind", None) == SERIAL_3DOF:  # its ground is a plane of feet, not knees
+        raise HexoptError(f"hexopt imu --ground: {args.model} has serial-3dof legs, whose ground and "
+                          f"margin hexopt imu does not estimate yet (hexopt level's summary has them)")
     if args.calibration:
         view.model, view.correction, view.sag = calibrated(view.model, args.calibration)
         view.frame += f"; calibration {args.calibration}"
@@ -268,7 +272,8 @@ def add_servo_parser(subparsers):
     what.add_argument("--off", action="store_true", help="stop the pulses on --channel")
     what.add_argument("--status", action="store_true",
                       help="print positions, moving state and errors (reading clears them)")
-    p.add_argument("--channel", type=int_in(0, MAX_CHANNELS - 1), help="Maestro channel for --us / --off")
+    p.add_argument("--channel", type=int_in(0), help="channel for --us / --off: a Maestro's "
+                   f"0..{MAX_CHANNELS - 1}, or a PCA9685 --model's board x 16 + output")
     p.add_argument("--channels", type=int_in(1, MAX_CHANNELS), default=12,
                    help="channels to list with --status")
     p.add_argument("--speed", type=int_in(0, MAX_SPEED),
@@ -421,6 +426,8 @@ def servo_main(args, *, port_factory=None, model_loader=None, out=None, err=None
         if args.i2c_bus is not None:
             raise HexoptError("--i2c-bus is the bus of a PCA9685 model's boards (--model M with "
                               "[controller] kind = \"pca9685\"); a Maestro is on --port")
+        if args.channel is not None and args.channel >= MAX_CHANNELS:  # PCA9685 boards number past it
+            raise HexoptError(f"--channel {args.channel}: a Maestro's channels are 0..{MAX_CHANNELS - 1}")
         args.port = args.port or DEFAULT_PORT
         with robot_locks(args.port), ExitStack() as stack:
             maestro = (port_factory or (lambda port, timeout: _open_maestro(
