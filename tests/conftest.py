@@ -105,6 +105,24 @@ def freenove_build():
 
 
 @pytest.fixture(scope="session")
+def freenove_pca9685_build():
+    """The Freenove 3-DOF robot on its two PCA9685 boards
+    (models/freenove_big_hexapod_pca9685.toml), its compiled level phase current in build/
+    (built now, native only, if stale)."""
+    from hexopt.codegen.manifest import stale_reasons
+    from hexopt.compiled.runtime import default_build_dir
+    from hexopt.robot.model import load_model
+
+    m = load_model(ROOT / "models" / "freenove_big_hexapod_pca9685.toml")
+    out = default_build_dir(m)
+    if stale_reasons(out, m):
+        from hexopt.codegen.build import build
+
+        build(m.path, out, target="native")
+    return m
+
+
+@pytest.fixture(scope="session")
 def model_text() -> str:
     return MODEL_PATH.read_text()
 
