@@ -220,3 +220,24 @@ def test_a_raspberry_pi_compiles_its_solver_on_the_robot(onboard, pca9685_model)
     assert r.returncode == 0, r.stdout + r.stderr
     assert (dst / "liblevelling.so").is_file()
     one_error_line(hexopt(onboard, *level), "cannot open I2C bus 99 (/dev/i2c-99)")
+
+
+def test_the_3dof_robot_levels_on_its_pca9685_boards_in_the_onboard_install(onboard, freenove_pca9685_build):
+    """``hexopt level`` of the Freenove robot on its two PCA9685 boards, in the onboard venv,
+    through the real drivers against emulators on one emulated Pi bus (tests/pi_robot.py: both
+    boards, each board's clock off, and an MPU-6050 following the pose they emit): no --port,
+    the bus from the model, the compiled 3-DOF solver copied from the build machine, and the
+    body levelled."""
+    from hexopt.compiled.runtime import default_build_dir
+
+    venv, robot, env = onboard
+    src = default_build_dir(freenove_pca9685_build)
+    shutil.copytree(src, robot / "build" / src.name, dirs_exist_ok=True,
+                    ignore=shutil.ignore_patterns("obj", "armhf", "*.c", "*.h"))
+    r = _run([venv / "bin" / "python", ROOT / "tests" / "pi_robot.py", "--tilt", "4", "--clock-error", "0.03",
+              "-0.02", "--", "level", "--model", "models/freenove_big_hexapod_pca9685.toml", "--summary",
+              "pi.json"], cwd=robot, env=env)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "buses opened: [1]" in r.stdout and "PCA9685 0x40, 0x41, MPU-6050 on I2C bus 1" in r.stdout
+    doc = json.loads((robot / "pi.json").read_text())
+    assert doc["outcome"] == "done" and doc["success"] is True
