@@ -7,7 +7,7 @@ with the PCA9685 and MPU-6050 emulators), which counts every transfer as its fra
 (:mod:`hexopt.emulators.i2c_timing`: bytes, bits, and bit times over the clock rate):
 
 - **commands**: a pose in which every servo moves, sent by the driver: eighteen servos on two
-  boards at 0x40 and 0x41 in Freenove's layout (:data:`FREENOVE_CHANNELS`), the same pose as
+  boards at 0x40 and 0x41 in Freenove's layout (the model file :data:`FREENOVE_MODEL`), the same pose as
   Freenove's own code sends it (Adafruit_PCA9685's ``set_pwm``: four one-register writes per
   servo), the model's servos (the paper robot: twelve on one board), and one IMU sample (its
   INT_STATUS poll and the 14-byte burst);
@@ -37,21 +37,32 @@ CLOCKS = {"100kHz": STANDARD_MODE_HZ, "400kHz": FAST_MODE_HZ}
 #: under Raspbian Buster (https://github.com/raspberrypi/linux/issues/3257).
 REPORTED_PI_HZ = {"pi3b_default_62k5": 62.5e3, "pi4b_buster_default_50k": 50e3,
                   "pi3b_400k_asked_250k": 250e3}
-#: Freenove Big Hexapod's eighteen servo channels (models/freenove_big_hexapod.toml, leg by
-#: leg: coxa, femur, tibia; Freenove's Servo.py: channels 0-15 on the board at 0x41, 16-31 on
-#: 0x40).
-FREENOVE_CHANNELS = (16, 17, 18, 19, 20, 21, 22, 23, 27, 15, 14, 13, 12, 11, 10, 9, 8, 31)
-#: The boards of Freenove's layout, board 0 first (hexopt's channel = board × 16 + output).
-FREENOVE_ADDRESSES = (0x40, 0x41)
+#: The Freenove Big Hexapod on its own two PCA9685 boards, whose eighteen servos are the
+#: Freenove rows (each on the board and output Freenove's code drives it from); read from the
+#: directory of the model benchmarked.
+FREENOVE_MODEL = "freenove_big_hexapod_pca9685.toml"
 #: The model of ``hexopt bench --bus`` without one: the paper robot on one PCA9685 board.
 DEFAULT_MODEL = "models/paper_hexapod_pca9685.toml"
 #: The pulse every servo stands at before the measured command, µs, and the moved pose's.
 _STAND_US, _MOVED_US = 1500, 1520
 
 
-def freenove_channel(channel: int) -> int:
-    """hexopt's channel on boards (0x40, 0x41) of Freenove's channel (0-15: 0x41, 16-31: 0x40)."""
-    return channel - 16 if channel >= 16 else 16 + channel
+def layout(model) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """(the boards' addresses, board order; the servos' channels, sorted) of a PCA9685 ``model``."""
+    return tuple(model.controller.addresses), tuple(sorted(c.channel for c in model.servos))
+
+
+def freenove_layout(model) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """:func:`layout` of :data:`FREENOVE_MODEL`: ``model``'s own when it is that robot, else the
+    file beside ``model``'s."""
+    from pathlib import Path
+
+    from hexopt.robot.model import load_model
+
+    path = Path(model.path)
+    if path.name == FREENOVE_MODEL:
+        return layout(model)
+    return layout(load_model(path.with_name(FREENOVE_MODEL)))
 
 
 def figure(traffic: BusTraffic) -> dict:
@@ -170,19 +181,16 @@ def run_bus_benchmark(model) -> dict:
     if getattr(model.controller, "kind", None) != "pca9685":
         raise HexoptError(f"hexopt bench --bus: {model.path}'s servos are not on PCA9685 boards "
                           f"(try models/paper_hexapod_pca9685.toml)")
-    own = (tuple(model.controller.addresses), tuple(sorted(c.channel for c in model.servos)))
-    freenove = (FREENOVE_ADDRESSES, tuple(freenove_channel(c) for c in FREENOVE_CHANNELS))
-    return {
-        "model": model.name, "clocks_hz": CLOCKS, "reported_pi_clocks_hz": REPORTED_PI_HZ,
-        "commands": {
-            "freenove_18_servos_two_boards": driver_command(*freenove),
-            "freenove_18_servos_per_register_writes": per_register_command(*freenove),
-            f"{model.name}_{len(own[1])}_servos": driver_command(*own),
-            "imu_sample": imu_sample(),
-        },
-        "ticks": {"freenove_18_servos_two_boards": walking_tick(*freenove),
-                  f"{model.name}_{len(own[1])}_servos": walking_tick(*own)},
-    }
+    own, freenove = layout(model), freenove_layout(model)
+    commands = {"freenove_18_servos_two_boards": driver_command(*freenove),
+                "freenove_18_servos_per_register_writes": per_register_command(*freenove)}
+    ticks = {"freenove_18_servos_two_boards": walking_tick(*freenove)}
+    if own != freenove:  # the Freenove model's own rows are the Freenove rows
+        commands[f"{model.name}_{len(own[1])}_servos"] = driver_command(*own)
+        ticks[f"{model.name}_{len(own[1])}_servos"] = walking_tick(*own)
+    commands["imu_sample"] = imu_sample()
+    return {"model": model.name, "clocks_hz": CLOCKS, "reported_pi_clocks_hz": REPORTED_PI_HZ,
+            "commands": commands, "ticks": ticks}
 
 
 def format_table(res: dict) -> str:

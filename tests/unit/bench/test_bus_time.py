@@ -20,11 +20,23 @@ def res():
 
 
 def test_freenove_layout_is_eighteen_servos_on_both_boards():
-    ch = [bus_time.freenove_channel(c) for c in bus_time.FREENOVE_CHANNELS]
-    assert len(set(ch)) == 18
+    """The Freenove rows are the model file's boards and channels (which tests/unit/robot/
+    test_model_freenove_pca9685.py checks against Freenove's own code)."""
+    model = load_model(ROOT / "models" / bus_time.FREENOVE_MODEL)
+    addresses, ch = bus_time.freenove_layout(load_model(ROOT / "models/paper_hexapod_pca9685.toml"))
+    assert (addresses, ch) == bus_time.layout(model) == bus_time.freenove_layout(model)
+    assert addresses == (0x40, 0x41) and len(set(ch)) == 18
     # 0x40 (board 0): outputs 0-7, 11, 15 (Freenove 16-23, 27, 31); 0x41 (board 1): outputs 8-15
     assert sorted(c for c in ch if c < 16) == [0, 1, 2, 3, 4, 5, 6, 7, 11, 15]
     assert sorted(c - 16 for c in ch if c >= 16) == list(range(8, 16))
+
+
+def test_the_freenove_model_benchmarks_as_the_freenove_rows():
+    res = bus_time.run_bus_benchmark(load_model(ROOT / "models" / bus_time.FREENOVE_MODEL))
+    assert res["model"] == "freenove_big_hexapod_pca9685"
+    assert set(res["commands"]) == {"freenove_18_servos_two_boards", "freenove_18_servos_per_register_writes",
+                                    "imu_sample"}
+    assert res["commands"]["freenove_18_servos_two_boards"]["bits"] == 904
 
 
 def test_commands_counted_by_hand(res):
