@@ -19,6 +19,12 @@ its solver built first when stale) and only on the robot as drawn (:data:`CONTRO
 as built, that robot does not level the Fig. 7 slope within ±0.3° even calibrated, docs/
 pca9685.md); the observation's move commands are then the writes of the board's LEDn registers.
 
+The 3-DOF rows (:data:`LEG_KINDS`, ``--leg-kinds``) run the baseline and every Maestro fault on
+the Freenove robot (:data:`LEG_KIND_MODELS`: ``models/freenove_big_hexapod.toml``, a Mini
+Maestro 24, its compiled level phase built first when stale), as drawn only
+(:data:`SERIAL_ROBOTS`), judged as the rod-linkage rows are; the robot column says
+``3-DOF ideal``.
+
 Bad-input rows run in a fresh interpreter too (for environment variables and files like
 ``/dev/full``); they must end as exactly one ``error:`` line naming what is wrong, exit 2, no
 traceback. The ``hexopt servo`` cases talk to an emulated Maestro on a pseudo-terminal, which
@@ -32,6 +38,7 @@ rows carry the calibration's text, so a worker elsewhere needs no copy of it).
 Usage::
 
     python -m hexopt.bench.fault_matrix [--only NAME ...] [--robots ideal,as-built] [--markdown]
+                                        [--leg-kinds rod-linkage-2dof,serial-3dof]
                                         [--jobs N | --scheduler ADDRESS] [--stream FILE [--resume]]
 """
 
@@ -66,6 +73,14 @@ TIMEOUT_S = 300.0
 CONTROLLER_MODELS = {"maestro": None, "pca9685": "models/paper_hexapod_pca9685.toml"}
 #: The robots a fault's row runs on, by its twin's controller.
 CONTROLLER_ROBOTS = {"maestro": ROBOTS, "pca9685": ("ideal",)}
+#: The leg kinds the matrix runs (``[legs] kind``), the rod-linkage robot's first.
+LEG_KINDS = ("rod-linkage-2dof", "serial-3dof")
+#: The model of a leg kind's rows (None: the default model, and the controller's above).
+LEG_KIND_MODELS = {"rod-linkage-2dof": None, "serial-3dof": "models/freenove_big_hexapod.toml"}
+#: The robots a 3-DOF row runs on: as drawn only (no 3-DOF calibration yet; uncalibrated, the
+#: robot as built ends in the IMU's band with its body ~2 deg truly off, so no "done in band"
+#: row could pass), on the 3-DOF model's Maestro (the PCA9685 twin's faults are not its).
+SERIAL_ROBOTS = ("ideal",)
 
 
 @dataclass(frozen=True)
@@ -79,11 +94,12 @@ class Check:
 
 @dataclass
 class RowResult:
-    """What one command-line run produced."""
+    """What one command-line run produced (``leg_kind``: the model's, :data:`LEG_KINDS`)."""
 
     case: str
     robot: str
     argv: list
+    leg_kind: str = LEG_KINDS[0]
     exit_code: int | None = None
     stdout: str = ""
     stderr: str = ""
@@ -126,12 +142,11 @@ def _as_drawn_calibration(model_path, workdir) -> Path:
     return path
 
 
-def robot_label(robot: str, args: list) -> str:
+def robot_label(robot: str, args: list, leg_kind: str = LEG_KINDS[0]) -> str:
     """The matrix's robot column: ``ideal``, ``as-built`` (calibrated) or ``as-built,
-    uncalibrated``."""
-    if robot == "as-built" and "--calibration" not in args:
-        return "as-built, uncalibrated"
-    return robot
+    uncalibrated``; a 3-DOF row's with ``3-DOF`` before it (``3-DOF ideal``)."""
+    label = "as-built, uncalibrated" if robot == "as-built" and "--calibration" not in args else robot
+    return label if leg_kind == LEG_KINDS[0] else f"3-DOF {label}"
 
 
 def as_built_calibration(workdir) -> Path:
@@ -183,23 +198,29 @@ def run_cli(argv: list, env: dict | None = None, timeout_s: float = TIMEOUT_S) -
     return p.returncode, p.stdout, p.stderr
 
 
-def fault_model(name: str) -> Path | None:
-    """The model file the row of fault ``name`` runs on (:data:`CONTROLLER_MODELS`; None: the
-    default model, as :data:`BASELINE`'s)."""
+def fault_model(name: str, leg_kind: str = LEG_KINDS[0]) -> Path | None:
+    """The model file the row of fault ``name`` runs on for ``leg_kind`` (a 3-DOF row:
+    :data:`LEG_KIND_MODELS`; else :data:`CONTROLLER_MODELS`; None: the default model, as
+    :data:`BASELINE`'s)."""
     from hexopt.scenarios import default_model
     from hexopt.sim.faults import FAULTS
 
     spec = FAULTS.get(name)
-    rel = None if spec is None else CONTROLLER_MODELS[spec.controller]
+    rel = LEG_KIND_MODELS[leg_kind] or (None if spec is None else CONTROLLER_MODELS[spec.controller])
     return None if rel is None else Path(default_model()).parent.parent / rel
 
 
-def fault_robots(name: str, robots=ROBOTS) -> tuple:
-    """Of ``robots``, those fault ``name``'s row runs on (:data:`CONTROLLER_ROBOTS`)."""
+def fault_robots(name: str, robots=ROBOTS, leg_kind: str = LEG_KINDS[0]) -> tuple:
+    """Of ``robots``, those fault ``name``'s row runs on for ``leg_kind``
+    (:data:`CONTROLLER_ROBOTS`; a 3-DOF row: :data:`SERIAL_ROBOTS`, Maestro faults only)."""
     from hexopt.sim.faults import FAULTS
 
     spec = FAULTS.get(name)
-    allowed = ROBOTS if spec is None else CONTROLLER_ROBOTS[spec.controller]
+    controller = "maestro" if spec is None else spec.controller
+    if leg_kind != LEG_KINDS[0]:
+        allowed = SERIAL_ROBOTS if controller == "maestro" else ()
+    else:
+        allowed = CONTROLLER_ROBOTS[controller]
     return tuple(r for r in robots if r in allowed)
 
 
@@ -218,8 +239,10 @@ def ensure_solver(model_path) -> None:
         build(m.path, out, target="native")
 
 
-def run_fault_row(name: str, robot: str = "ideal", workdir=None, *, calibration=None) -> RowResult:
-    """Run ``hexopt level --sim [--fault NAME]`` (the default scenario) on ``robot``.
+def run_fault_row(name: str, robot: str = "ideal", workdir=None, *, calibration=None,
+                  leg_kind: str = LEG_KINDS[0]) -> RowResult:
+    """Run ``hexopt level --sim [--fault NAME]`` (the default scenario) on ``robot``, of
+    ``leg_kind`` (a 3-DOF row: :data:`LEG_KIND_MODELS`' model, its solver current).
 
     ``name`` is a key of :data:`hexopt.sim.faults.FAULTS` or :data:`BASELINE`. Writes the log,
     summary and the twin's observation into ``workdir`` (a temporary directory if None).
@@ -231,12 +254,14 @@ def run_fault_row(name: str, robot: str = "ideal", workdir=None, *, calibration=
     from hexopt.sim.faults import OBSERVATION_ENV, Observation
 
     workdir = Path(tempfile.mkdtemp(prefix="hexopt-fault-") if workdir is None else workdir)
-    log, summary = workdir / f"{name}-{robot}.csv", workdir / f"{name}-{robot}.json"
-    observed = workdir / f"{name}-{robot}.observed.json"
+    stem = f"{name}-{robot}" + ("" if leg_kind == LEG_KINDS[0] else f"-{leg_kind}")
+    log, summary = workdir / f"{stem}.csv", workdir / f"{stem}.json"
+    observed = workdir / f"{stem}.observed.json"
     argv = ["level", "--sim", "--seed", "0", "--log", str(log), "--summary", str(summary)]
-    model = fault_model(name)
+    model = fault_model(name, leg_kind)
     argv += ([] if model is None else ["--model", str(model)])
-    if model is not None and robot == "ideal":  # a PCA9685 as drawn: its clock known, not cut by ±5 %
+    if model is not None and robot == "ideal" and leg_kind == LEG_KINDS[0]:
+        # a PCA9685 as drawn: its clock known, not cut by ±5 %
         argv += ["--calibration", str(_as_drawn_calibration(model, workdir))]
     argv += robot_args(robot, calibration) + ([] if name == BASELINE else ["--fault", name])
     t0 = time.perf_counter()
@@ -246,8 +271,8 @@ def run_fault_row(name: str, robot: str = "ideal", workdir=None, *, calibration=
     except (OSError, ValueError):
         observation = None
     tb = err[err.index("Traceback"):] if "Traceback" in err else None
-    return RowResult(case=name, robot=robot, argv=argv, exit_code=code, stdout=out, stderr=err,
-                     traceback=tb, summary=_read_json(summary), log=_read_log(log),
+    return RowResult(case=name, robot=robot, argv=argv, leg_kind=leg_kind, exit_code=code, stdout=out,
+                     stderr=err, traceback=tb, summary=_read_json(summary), log=_read_log(log),
                      observed=observation, wall_s=time.perf_counter() - t0)
 
 
@@ -290,7 +315,7 @@ def _fault_checks(spec, r: RowResult, struck_at) -> list:
     seen = r.observed
     if seen is not None:
         # a quiet fault shows only in the body's response: counted from the fault row
-        struck = None if spec.quiet else struck_at
+        struck = None if spec.quiet or r.leg_kind in spec.quiet_on else struck_at
         since = min([t for t in (struck, *fault_t[:1]) if t is not None], default=None)
         late = seen.move_commands_after(since) if since is not None else []
         checks.append(Check("nothing commanded after the fault", not late,
@@ -614,8 +639,8 @@ class MatrixRow:
 @dataclass(frozen=True)
 class MatrixTask:
     """One row of the matrix as a sweep's task (:func:`matrix_row`): a fault row (``kind``
-    ``"fault"``: the fault ``name`` or :data:`BASELINE` on ``robot``, shown as ``label``) or a
-    bad-input case (``kind`` ``"bad input"``, by its ``name``). ``calibration_toml``: the
+    ``"fault"``: the fault ``name`` or :data:`BASELINE` on ``robot`` of ``leg_kind``, shown as
+    ``label``) or a bad-input case (``kind`` ``"bad input"``, by its ``name``). ``calibration_toml``: the
     as-built robot's calibration file's text (not part of the row's identity)."""
 
     kind: str
@@ -623,6 +648,7 @@ class MatrixTask:
     robot: str = "-"
     label: str = "-"
     calibration_toml: str | None = field(default=None, compare=False, repr=False)
+    leg_kind: str = LEG_KINDS[0]
 
 
 def matrix_row(task: MatrixTask) -> dict:
@@ -636,7 +662,7 @@ def matrix_row(task: MatrixTask) -> dict:
             if task.calibration_toml is not None:
                 cal = Path(tmp) / "as_built_calibration.toml"
                 cal.write_text(task.calibration_toml, encoding="utf-8")
-            r = run_fault_row(task.name, task.robot, tmp, calibration=cal)
+            r = run_fault_row(task.name, task.robot, tmp, calibration=cal, leg_kind=task.leg_kind)
             row = MatrixRow(task.name, task.label, _expected_text(FAULTS.get(task.name)), _observed_text(r),
                             tuple(evaluate_fault_row(r)))
         return row.as_dict()
@@ -648,40 +674,45 @@ def matrix_row(task: MatrixTask) -> dict:
     return row.as_dict()
 
 
-def matrix_tasks(names=None, robots=ROBOTS, *, bad_inputs=True, calibration=None) -> list:
-    """The :class:`MatrixTask` of every row: the baseline and every fault on each robot it runs
-    on (:func:`fault_robots`), then the bad inputs. ``names``, ``calibration``:
-    :func:`fault_matrix`'s (the calibration is made here when an as-built row needs one and
-    none is given; a PCA9685 row's solver is built when stale)."""
+def matrix_tasks(names=None, robots=ROBOTS, *, bad_inputs=True, calibration=None,
+                 leg_kinds=LEG_KINDS) -> list:
+    """The :class:`MatrixTask` of every row: for each of ``leg_kinds``, the baseline and every
+    fault on each robot it runs on (:func:`fault_robots`), then the bad inputs. ``names``,
+    ``calibration``: :func:`fault_matrix`'s (the calibration is made here when an as-built row
+    needs one and none is given; a PCA9685 or 3-DOF row's solver is built when stale)."""
     from hexopt.sim.faults import FAULTS
 
     everything = names is None
     names = [BASELINE, *FAULTS, *(c.name for c in BAD_INPUTS)] if everything else list(names)
     unknown = [n for n in names if n not in FAULTS and n != BASELINE
                and n not in {c.name for c in BAD_INPUTS}]
-    if unknown:
-        raise ValueError(f"unknown matrix rows: {', '.join(unknown)}")
-    tasks = []
+    bad_kinds = [k for k in leg_kinds if k not in LEG_KINDS]
+    if unknown or bad_kinds:
+        raise ValueError(f"unknown matrix rows: {', '.join(unknown)}" if unknown else
+                         f"unknown leg kinds: {', '.join(bad_kinds)} (known: {', '.join(LEG_KINDS)})")
     fault_names = [n for n in names if n in FAULTS or n == BASELINE]
-    for model in {fault_model(n) for n in fault_names} - {None}:  # the default model's: make solver
+    runs = [(kind, robot, n) for kind in leg_kinds for robot in robots for n in fault_names
+            if robot in fault_robots(n, leg_kind=kind)]
+    for model in {fault_model(n, kind) for kind, _, n in runs} - {None}:  # the default's: make solver
         ensure_solver(model)
+    tasks = []
     with tempfile.TemporaryDirectory(prefix="hexopt-cal-") as cal_dir:
-        for robot in robots:
-            these = [n for n in fault_names if robot in fault_robots(n)]
-            if robot == "as-built" and calibration is None and these:
-                calibration = as_built_calibration(cal_dir)
-            label = robot_label(robot, robot_args(robot, calibration))
+        for kind, robot, n in runs:
+            if robot == "as-built" and calibration is None:
+                calibration = as_built_calibration(cal_dir)  # only rod-linkage rows run as built
+            label = robot_label(robot, robot_args(robot, calibration), kind)
             text = (Path(calibration).read_text(encoding="utf-8")
                     if robot == "as-built" and calibration is not None else None)
-            tasks += [MatrixTask("fault", n, robot, label, text) for n in these]
+            tasks.append(MatrixTask("fault", n, robot, label, text, leg_kind=kind))
     if bad_inputs:
         tasks += [MatrixTask("bad input", c.name) for c in BAD_INPUTS if c.name in names]
     return tasks
 
 
 def fault_matrix(names=None, robots=ROBOTS, *, bad_inputs=True, progress=None,
-                 calibration=None, executor=None, stream=None, resume=False) -> list:
-    """Run the matrix: the baseline and every fault on each robot, then the bad inputs.
+                 calibration=None, executor=None, stream=None, resume=False, leg_kinds=LEG_KINDS) -> list:
+    """Run the matrix: the baseline and every fault on each robot of each of ``leg_kinds``,
+    then the bad inputs.
 
     ``names``: only these rows (fault names, :data:`BASELINE`, bad-input case names).
     ``calibration``: the as-built robot's calibration file; None: made here when needed.
@@ -690,7 +721,7 @@ def fault_matrix(names=None, robots=ROBOTS, *, bad_inputs=True, progress=None,
     ``stream``, ``resume``: the sweep's stream (:meth:`hexopt.sweep.Executor.map`).
     Returns the :class:`MatrixRow` list, in the order of the rows.
     """
-    tasks = matrix_tasks(names, robots, bad_inputs=bad_inputs, calibration=calibration)
+    tasks = matrix_tasks(names, robots, bad_inputs=bad_inputs, calibration=calibration, leg_kinds=leg_kinds)
     executor = Executor(jobs=1, progress=False) if executor is None else executor
 
     def told(_task, row):
@@ -735,6 +766,9 @@ def main(argv=None) -> int:
     ap.add_argument("--robots", default=",".join(ROBOTS),
                     help="comma-separated: ideal, as-built (default both)")
     ap.add_argument("--no-bad-inputs", action="store_true", help="fault rows only")
+    ap.add_argument("--leg-kinds", default=",".join(LEG_KINDS),
+                    help="comma-separated: the leg kinds whose fault rows run (default both: the "
+                         "paper robot's rod-linkage-2dof, the Freenove robot's serial-3dof, as drawn)")
     ap.add_argument("--calibration", metavar="TOML",
                     help="the as-built robot's calibration (default: made by hexopt calibrate "
                          "--sim --build-seed 0)")
@@ -760,8 +794,10 @@ def _run(args, robots, ap) -> int:
 
     with opts.executor() as ex:
         try:
+            kinds = [k.strip() for k in args.leg_kinds.split(",") if k.strip()]
             rows = fault_matrix(args.only, robots, bad_inputs=not args.no_bad_inputs, progress=progress,
-                                calibration=args.calibration, executor=ex, **opts.stream_args())
+                                calibration=args.calibration, executor=ex, leg_kinds=kinds,
+                                **opts.stream_args())
         except ValueError as exc:
             ap.error(str(exc))
     if args.markdown:

@@ -72,6 +72,7 @@ import numpy as np
 from hexopt.emulators.mpu6050_emulator import TransferFault
 from hexopt.imu import registers as reg
 from hexopt.robot.kinematics import tip_height
+from hexopt.robot.leg_kinds import SERIAL_3DOF
 from hexopt.robot.servo import PCA9685_OUTPUTS
 from hexopt.servo import pca9685_registers as preg
 from hexopt.servo import protocol as proto
@@ -316,6 +317,9 @@ class ServoStall(Fault):
     that leg keeps carrying the body where it was and the body cannot take the commanded
     attitude. (A stall on a lengthening leg leaves that foot short of the ground; the other
     five feet then set the attitude as commanded, which no IMU can tell from a good move.)
+    On 3-DOF legs it is the joint, of all eighteen, whose own turn in the first move raises its
+    foot most (:func:`_serial_rises`); the first move is the first step of the body's path,
+    so that joint jams about where it stood.
     """
 
     name = "servo-stall"
@@ -333,15 +337,9 @@ class ServoStall(Fault):
             if fs.first_move_t is None:
                 return
             targets = twin.maestro.targets_us()
-            knees = [i for i, c in enumerate(bank.calibrations) if c.name.endswith(".knee")]
-            goal = {i: bank.calibrations[i].angle_rad(targets[bank.channels[i]]) for i in knees}
-
-            def rise(i):  # how far the move raises this leg's foot toward the body, m
-                leg = bank.calibrations[i].name.split(".")[0]
-                return float(tip_height(twin.model, leg, goal[i])
-                             - tip_height(twin.model, leg, bank.angle[i]))
-
-            self._servo = max(knees, key=rise)
+            goal = {i: cal.angle_rad(targets[bank.channels[i]]) for i, cal in enumerate(bank.calibrations)}
+            rises = (_serial_rises if twin.model.leg_kind == SERIAL_3DOF else _knee_rises)(twin.model, bank, goal)
+            self._servo = max(rises, key=rises.get)
             start = float(bank.angle[self._servo])
             self._half = 0.5 * (start + goal[self._servo])
             self._sign = math.copysign(1.0, goal[self._servo] - start)
@@ -353,6 +351,36 @@ class ServoStall(Fault):
             self._fire(twin.time, f"{cal.name} (channel {cal.channel}) stalled at "
                                   f"{math.degrees(bank.angle[self._servo]):.2f} deg, on its way "
                                   f"from {math.degrees(start):.2f} to {math.degrees(goal):.2f} deg")
+
+
+def _knee_rises(model, bank, goal) -> dict:
+    """``{servo index: how far its move to ``goal`` raises its foot toward the body, m}`` of
+    every knee of a rod-linkage robot (its hips turn the foot about the hip axis, level)."""
+    out = {}
+    for i, cal in enumerate(bank.calibrations):
+        if cal.name.endswith(".knee"):
+            leg = cal.name.split(".")[0]
+            out[i] = float(tip_height(model, leg, goal[i]) - tip_height(model, leg, bank.angle[i]))
+    return out
+
+
+def _serial_rises(model, bank, goal) -> dict:
+    """``{servo index: rise, m}`` of every joint of a 3-DOF robot: how far that joint's turn
+    alone, from the shaft's angle now to ``goal``, raises its foot toward the body (body z;
+    the other joints of the leg where they stand)."""
+    from hexopt.robot.serial_leg import foot_position
+
+    index = {cal.name: i for i, cal in enumerate(bank.calibrations)}
+    out = {}
+    for leg in model.legs:
+        ids = [index[f"{leg.name}.{j}"] for j in leg.joint_names]
+        now = [float(bank.angle[i]) for i in ids]
+        z0 = float(foot_position(leg, now)[2])
+        for k, i in enumerate(ids):
+            q = list(now)
+            q[k] = goal[i]
+            out[i] = float(foot_position(leg, q)[2]) - z0
+    return out
 
 
 class Push(Fault):
@@ -491,6 +519,11 @@ class FaultSpec:
         Nothing the robot can read shows the fault when it strikes (only the body's response
         does), so the fault matrix's "nothing commanded after the fault" counts from the run's
         ``fault`` row, not from the strike.
+    quiet_on : tuple of str
+        The leg kinds (``[legs] kind``) on which the fault is quiet as above though not on
+        others: ``servo-stall`` on 3-DOF legs, whose move is a body path of many commands, so
+        the joint jams while the rest of the path is still to be sent (on rod-linkage legs the
+        move is one command, sent before it strikes).
     """
 
     name: str
@@ -501,6 +534,7 @@ class FaultSpec:
     controller: str = "maestro"
     names: tuple = ()
     quiet: bool = False
+    quiet_on: tuple = ()
 
 
 _IMU = ("IMU", "MPU-6050")
@@ -526,9 +560,10 @@ FAULTS = {f.name: f for f in (
               MaestroGarbage, "fault", _MAESTRO),
     FaultSpec("maestro-home", "channels set to 'On startup or error: Go to' the stance; mid-run "
               "a serial error sends every servo home", MaestroHome, "resync"),
-    FaultSpec("servo-stall", "on the first move the knee that raises its foot most stops halfway "
-              "(jammed)",
-              ServoStall, "fault", ("servo", "the body did not respond as commanded")),
+    FaultSpec("servo-stall", "on the first move the knee (3-DOF: the joint) that raises its foot most "
+              "stops halfway (jammed)",
+              ServoStall, "fault", ("servo", "the body did not respond as commanded"),
+              quiet_on=(SERIAL_3DOF,)),
     FaultSpec("push", f"{PUSH_FORCE_N:g} N along body x at the body's centre for "
               f"{PUSH_DURATION_S:g} s during the first measurement", Push, "done"),
     FaultSpec("pca9685-reset", f"PCA9685 twin: after {RESET_AFTER_COMMANDS} pose commands board 0x40 resets "

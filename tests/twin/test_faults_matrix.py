@@ -13,8 +13,9 @@ in the summary. The PCA9685 twin's rows run its model on the robot as drawn
 levels (the reset among ``maestro_errors``, ``reinits`` counted, a ``reinit`` row after the
 reset), ``pca9685-unplug`` is a fault naming the board's address, the bus and "Remote I/O
 error", ``pca9685-i2c-flaky`` levels with the board's retries in ``i2c_retries``,
-``pca9685-stuck`` is the body-response fault. The judge itself is tested below on made-up
-runs, so it can fail.
+``pca9685-stuck`` is the body-response fault. The 3-DOF rows run the baseline and every
+Maestro fault on the Freenove robot as drawn (``models/freenove_big_hexapod.toml``), judged by
+the same rule. The judge itself is tested below on made-up runs, so it can fail.
 """
 
 from __future__ import annotations
@@ -70,11 +71,23 @@ def test_fault_row(name, robot, tmp_path, request):
     assert not failed, _explain(r, failed)
 
 
+#: Every 3-DOF fault row: the baseline and each Maestro fault on the Freenove robot as drawn.
+SERIAL_ROWS = [name for name in [fm.BASELINE, *FAULTS] if fm.fault_robots(name, leg_kind="serial-3dof")]
+
+
+@pytest.mark.parametrize("name", SERIAL_ROWS)
+def test_fault_row_3dof(name, tmp_path, freenove_build):
+    r = fm.run_fault_row(name, "ideal", tmp_path, leg_kind="serial-3dof")
+    assert "models/freenove_big_hexapod.toml" in " ".join(r.argv) and "--calibration" not in r.argv
+    failed = [c for c in fm.evaluate_fault_row(r) if not c.ok]
+    assert not failed, _explain(r, failed)
+
+
 # -- the judge can fail --------------------------------------------------------------------
 
 def _fake_run(case, *, outcome, exit_code, tilt_deg, message="", events=("sample", "end"),
               moves_after=(), struck=2.0, stderr="", maestro_errors=None, samples_read=1,
-              event_t=None, **summary_extra):
+              event_t=None, leg_kind="rod-linkage-2dof", **summary_extra):
     """A RowResult as a run would leave it, with what the twin saw (``event_t``: each event
     row's time, default 2.5 s; ``summary_extra``: more summary keys)."""
     records = ({"fault": case, "fired_at_s": struck, "detail": ""},) if case in FAULTS else ()
@@ -86,8 +99,8 @@ def _fake_run(case, *, outcome, exit_code, tilt_deg, message="", events=("sample
         summary["maestro_errors"] = maestro_errors
     times = event_t or ["2.5"] * len(events)
     log = [{"event": e, "t_s": str(t)} for e, t in zip(events, times)]
-    return fm.RowResult(case=case, robot="ideal", argv=[], exit_code=exit_code, stderr=stderr,
-                        summary=summary, log=log, observed=seen)
+    return fm.RowResult(case=case, robot="ideal", argv=[], leg_kind=leg_kind, exit_code=exit_code,
+                        stderr=stderr, summary=summary, log=log, observed=seen)
 
 
 def _failed(r) -> set:
@@ -192,12 +205,40 @@ def test_judge_of_a_quiet_fault_counts_the_commands_from_the_fault_row():
     assert _failed(_fake_run("servo-stall", **loud, moves_after=(2.1,))) == {"nothing commanded after the fault"}
 
 
+def test_a_stall_on_3dof_legs_counts_the_commands_from_the_fault_row():
+    """On 3-DOF legs the first move is a body path of many commands: the rest of it, sent after
+    the joint jammed (2.0 s) and before the fault row (2.5 s), is no command after the fault;
+    one after the row is. On rod-linkage legs the same commands fail the row."""
+    stall = {**GOOD_FAULT, "message": "the body did not respond as commanded: ...",
+             "stderr": "error: the body did not respond as commanded\n"}
+    assert _failed(_fake_run("servo-stall", **stall, moves_after=(2.1, 2.3), leg_kind="serial-3dof")) == set()
+    assert _failed(_fake_run("servo-stall", **stall, moves_after=(2.6,), leg_kind="serial-3dof")) \
+        == {"nothing commanded after the fault"}
+    assert _failed(_fake_run("servo-stall", **stall, moves_after=(2.1,))) == {"nothing commanded after the fault"}
+
+
+def test_the_3dof_rows_run_the_freenove_robot_as_drawn_with_the_maestro_faults():
+    kind = "serial-3dof"
+    assert fm.fault_robots("push", leg_kind=kind) == fm.fault_robots(fm.BASELINE, leg_kind=kind) == ("ideal",)
+    assert fm.fault_robots("pca9685-reset", leg_kind=kind) == ()
+    assert fm.fault_model("servo-stall", kind).name == "freenove_big_hexapod.toml"
+    assert SERIAL_ROWS == [fm.BASELINE] + [n for n, spec in FAULTS.items() if spec.controller == "maestro"]
+    tasks = fm.matrix_tasks(["push", "pca9685-unplug"], fm.ROBOTS, bad_inputs=False, leg_kinds=(kind,))
+    assert [(t.name, t.robot, t.label, t.leg_kind) for t in tasks] == [("push", "ideal", "3-DOF ideal", kind)]
+    with pytest.raises(ValueError, match="unknown leg kinds: wheels"):
+        fm.matrix_tasks(["push"], ("ideal",), bad_inputs=False, leg_kinds=("wheels",))
+
+
 def test_the_pca9685_rows_run_its_model_as_drawn_and_the_others_are_unchanged():
     assert fm.fault_robots("pca9685-reset") == ("ideal",) and fm.fault_robots("servo-stall") == fm.ROBOTS
     assert fm.fault_robots(fm.BASELINE) == fm.ROBOTS
     assert fm.fault_model("pca9685-stuck").name == "paper_hexapod_pca9685.toml" and fm.fault_model("push") is None
-    tasks = fm.matrix_tasks(["pca9685-unplug", "push"], ("ideal",), bad_inputs=False)
+    tasks = fm.matrix_tasks(["pca9685-unplug", "push"], ("ideal",), bad_inputs=False,
+                            leg_kinds=("rod-linkage-2dof",))
     assert [(t.name, t.robot) for t in tasks] == [("pca9685-unplug", "ideal"), ("push", "ideal")]
+    both = fm.matrix_tasks(["pca9685-unplug", "push"], ("ideal",), bad_inputs=False)
+    assert [(t.name, t.label) for t in both] == [("pca9685-unplug", "ideal"), ("push", "ideal"),
+                                                 ("push", "3-DOF ideal")]
 
 
 def test_observation_round_trips_and_refuses_other_json(tmp_path):
