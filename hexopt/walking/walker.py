@@ -44,9 +44,10 @@ weighted mean tilt error during the swing is added (a repetitive controller, one
 leg). The first pre-turn of each leg is ``sag_prior`` of what the calibration's sag model
 predicts (zero without a calibration).
 
-**Faults** (all end the walk with nothing more sent): the session's driver faults; a Maestro
-error seen by the periodic Get Errors (``maestro_check_s``: with "On error: Go to" the servos
-may have gone home, so no pose is trusted); the body tilting by more than ``max_tilt_rad`` for
+**Faults** (all end the walk with nothing more sent; the tick's watch and the figures below
+are the tick shell's, :mod:`hexopt.walking.walk_shell`, which the 3-DOF walk shares): the
+session's driver faults; a Maestro error seen by the periodic Get Errors (``maestro_check_s``:
+with "On error: Go to" the servos may have gone home, so no pose is trusted); the body tilting by more than ``max_tilt_rad`` for
 ``max_tilt_s`` (a stalled servo, a foot off an edge); a tilt beyond :data:`FALL_TILT_RAD`: the
 robot fell (``fell`` in the summary).
 
@@ -64,13 +65,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import statistics
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from hexopt.errors import HexoptError
 from hexopt.robot import tilt
 from hexopt.robot.servo import STANDARD_SERVO_S_PER_60DEG, servo_speed_rad_s
 from hexopt.robot.tilt import tilt_angle
@@ -82,47 +80,8 @@ from hexopt.stepping.step import StepConfig, Stepper, lift_checks
 from hexopt.walking import legs as wl
 from hexopt.walking.gait import WaveGait, swing_height
 from hexopt.walking.poses import GaitPoses, check_tick_steps
-
-#: IMU samples per control tick: 2 at the driver's 100 Hz -> a 50 Hz loop.
-TICK_SAMPLES = 2
-#: The MPU-6050's DLPF_CFG while walking: 6, 5 Hz bandwidth (19 ms delay). Why: the servos move
-#: in the Maestro's 20 ms pulse steps, in step with a 50 Hz loop that samples the IMU at fixed
-#: phases of each jolt, so the jolts do not average out; measured on the twin (5 deg slope, up,
-#: as drawn), the accelerometer's mean then pointed 1.5 deg off the vertical with the 44 Hz
-#: default (DLPF_CFG 3), 0.3 deg with 10 Hz (5), 0.15 deg with 5 Hz (6), and the trim levelled
-#: the body to that error. The drivers take it as ``MPU6050(..., dlpf=WALK_DLPF)``.
-WALK_DLPF = 6
-#: A body tilted beyond this has fallen (rad): 30 deg, far past any slope the robot can walk
-#: level on (hexopt.walking.legs.steepest_walkable: under 10 deg), so no walk reaches it upright.
-FALL_TILT_RAD = math.radians(30.0)
-#: The walk's columns of the log (:class:`hexopt.record.RunLog` ``columns``): the gait phase
-#: (one of :data:`PHASES`), the leg in the air ("" when none) and the gait's odometry (m).
-LOG_COLUMNS = ("gait_phase", "swing_leg", "odometry_m")
-#: Gait phase column values of the log.
-PHASES = ("stand", "level", "place", "walk", "end")
-
-
-class SleepMeter:
-    """A ``sleep`` that counts how long it slept (s, :attr:`slept`): passed to the IMU driver
-    and the runner, it lets a tick's cost leave out the wait for the IMU's next samples (on a
-    robot the loop's pacing; on the twin the simulator, which runs inside the sleeps)."""
-
-    def __init__(self, sleep):
-        self._sleep = sleep
-        self.slept = 0.0
-
-    def __call__(self, seconds: float) -> None:
-        t0 = time.perf_counter()
-        try:
-            self._sleep(seconds)
-        finally:
-            self.slept += time.perf_counter() - t0
-
-
-class WalkFault(HexoptError):
-    """The walk stopped on a fault of its own (a tilt beyond the limit, a fall, a Maestro
-    error while walking): the message says what was seen."""
-
+from hexopt.walking.walk_shell import (FALL_TILT_RAD, LOG_COLUMNS, PHASES, TICK_SAMPLES, WALK_DLPF,  # noqa: F401
+                                       SleepMeter, WalkFault, WalkShell, trim_turn)
 
 @dataclass(frozen=True)
 class WalkConfig:
@@ -250,17 +209,12 @@ def _no_levelling_solve(*_args):
 
 @dataclass
 class _Ticks:
-    """The tick loop's running state (times s, the session's clock and the wall's)."""
+    """The tick loop's running state: the swings to make, the knees of the last tick, the
+    leg in the air."""
 
     t0: float
     total: int
     knees: np.ndarray
-    next_check: float
-    last_t: float
-    wall_prev: float
-    slept_prev: float
-    period: float
-    tilted_since: float | None = None
     swinging: str | None = None
 
 
@@ -283,24 +237,16 @@ class WalkJob:
 
     def __init__(self, session, walk: WalkConfig = WalkConfig(), step_config: StepConfig = StepConfig(),
                  feet=None, sleep_meter: SleepMeter | None = None):
-        self.session, self.walk, self.feet, self.sleep_meter = session, walk, feet, sleep_meter
+        self.session, self.walk, self.feet = session, walk, feet
         self.stepper = Stepper(session, step_config, feet=None)
-        self.phase_name = "stand"
-        self.swing_leg = ""
+        #: The tick's shell: the IMU read and the tilt watch, the tick's cost, Get Errors, the
+        #: log's gait columns, the figures (:mod:`hexopt.walking.walk_shell`).
+        self.shell = WalkShell(session, walk, sleep_meter)
         self.poses = self.plane = self.centre = None
-        #: The attitude trace over the walk: (t, up body) per tick.
-        self.walk_trace = []
-        self.t_walk0 = self.t_walk1 = None
-        self.odometry = 0.0
         self.feedforward, self._swing_error, self._height_target = {}, (np.zeros(3), 0.0), None
         #: Without a controller speed limit: the plan's largest joint step of a tick
         #: (:class:`hexopt.walking.poses.TickStep`), the tick (s) and a servo's turn in it (rad).
         self.tick_step = self.tick_s = self.tick_reach = None
-        log = session.recorder.log
-        if hasattr(log, "set_source"):
-            log.set_source("gait_phase", lambda: self.phase_name)
-            log.set_source("swing_leg", lambda: self.swing_leg)
-            log.set_source("odometry_m", lambda: float(self.odometry))
 
     @property
     def gait(self):
@@ -400,7 +346,7 @@ class WalkJob:
             self._tick_loop(s)
             self._end(s)
         finally:  # a fault's row keeps the phase it struck in
-            self._walk_figures(s)
+            self.shell.figures(s, self._cycle_m())
 
     def _look(self):
         """A still look, remembered as the session's last up."""
@@ -413,7 +359,7 @@ class WalkJob:
         ses, led = self.session, self.session.ledger
         est = self._look()
         self._plan(est.up_body)
-        self.phase_name = "level"
+        self.shell.phase_name = "level"
         ses.recorder.event("walk", f"heading {s.heading_deg:.1f} deg, {self.walk.distance_m:g} m at "
                                    f"{100 * self.gait.speed_m_s:.2f} cm/s: stride {s.stride_mm:.1f} mm every "
                                    f"{self.gait.period_s:.2f} s (wave gait {', '.join(self.gait.order)}), body "
@@ -431,7 +377,7 @@ class WalkJob:
             # them home behind our back is resynchronised by the command) and the tilt measured
             self.plane = wl.Plane(self._level_normal(est.up_body), self.plane.offset)
         # 5. place the legs where the gait has them at t = 0, one swing each
-        self.phase_name = "place"
+        self.shell.phase_name = "place"
         _, start_h = self.poses.pose_at(self.plane, 0.0, led.knees)
         for name in self.gait.order:
             i = ses.model.leg_names.index(name)
@@ -445,15 +391,12 @@ class WalkJob:
 
     def _end(self, s) -> None:
         """Step 7: a still look, the summary's figures, ``done``."""
-        self.phase_name = "end"
-        est = self._look()
-        roll, pitch = tilt.paper_roll_pitch(self.session.model.imu_rotation.T @ est.up_body)
-        s.final_roll_deg, s.final_pitch_deg = math.degrees(roll), math.degrees(pitch)
-        s.success, s.outcome = True, "done"
-        self._walk_figures(s)
-        s.message = (f"walked {s.odometry_m:.3f} m (odometry) in {s.walk_s:.1f} s; IMU tilt rms "
-                     f"roll {s.roll_rms_deg:.2f} / pitch {s.pitch_rms_deg:.2f} deg, max {s.tilt_max_deg:.2f} deg")
-        self.session.recorder.event("done", s.message, roll, pitch)
+        self.shell.phase_name = "end"
+        self.shell.end(s, self._look(), self._cycle_m())
+
+    def _cycle_m(self):
+        """The body's travel per gait cycle, m (None before the plan)."""
+        return None if self.gait is None else self.gait.speed_m_s * self.gait.period_s
 
     def _replan_height(self) -> None:
         """At each lift: the height window for the plane as the trim has turned it (a ground
@@ -519,7 +462,7 @@ class WalkJob:
         ses, led = self.session, self.session.ledger
         if self.feet is not None:
             self.feet.lift(i)
-        self.swing_leg = name
+        self.shell.swing_leg = name
         t0 = ses.now()
         while True:
             ses.meter.read(TICK_SAMPLES)
@@ -530,7 +473,7 @@ class WalkJob:
             ses.commander.send_pose(knees, hips)
             if s >= 1.0:
                 break
-        self.swing_leg = ""
+        self.shell.swing_leg = ""
         if self.feet is not None:
             self.feet.land(i)
         ses.commander.wait_for_servos("a placement swing")
@@ -542,41 +485,27 @@ class WalkJob:
         """Step 6 of the module doc: one tick per :data:`TICK_SAMPLES` IMU samples until the
         gait's odometry has covered the distance and the last swing has landed."""
         ses, w, g = self.session, self.walk, self.gait
-        ses.meter.filter.reset(ses.model.imu_rotation.T @ ses.last_up)
-        self.phase_name = "walk"
         if self.feet is not None:
             self.feet.restart()
-        t0 = ses.now()
-        self.t_walk0 = t0
+        t0 = self.shell.begin()
         self.feedforward, self._swing_error = {}, (np.zeros(3), 0.0)
         self._height_target = self.plane.offset
-        slept = (lambda: 0.0) if self.sleep_meter is None else (lambda: self.sleep_meter.slept)
         # swings to make: the body moves speed * swing_s (stride / 5) per swing
         ticks = _Ticks(t0=t0, total=math.ceil(w.distance_m / (g.speed_m_s * g.swing_s) - 1e-9),
-                       knees=ses.ledger.knees.copy(), next_check=t0 + w.maestro_check_s, last_t=t0,
-                       wall_prev=time.perf_counter(), slept_prev=slept(),
-                       period=TICK_SAMPLES / ses.meter.imu.sample_rate_hz)
-        while self._tick(s, ticks, slept):
+                       knees=ses.ledger.knees.copy())
+        while self._tick(s, ticks):
             pass
-        self.t_walk1 = ses.now()
-        s.walk_s = self.t_walk1 - t0
-        self.swing_leg = ""
+        self.shell.finish_ticks(s)
         ses.commander.wait_for_servos("the last swing")
         ses.commander.settle()
 
-    def _tick(self, s, k: _Ticks, slept) -> bool:
+    def _tick(self, s, k: _Ticks) -> bool:
         """One tick: read, watch the tilt, trim, the gait's pose sent; False after the last."""
         ses, w, g = self.session, self.walk, self.gait
-        ses.meter.read(TICK_SAMPLES)
-        now = ses.now()
+        now, dt, up = self.shell.read(s)
         t = now - k.t0
-        dt, k.last_t = now - k.last_t, now
-        up = ses.model.imu_rotation @ ses.meter.filter.up_imu()
-        self.walk_trace.append((now, up))
-        self._watch_tilt(s, k, up, now)
         # the trim: the plane turned by trim_gain*dt of the rotation taking up onto z
-        error = tilt.rotation_vector(up, tilt.Z)
-        turn = tilt.from_rotation_vector(min(w.trim_gain * dt, 1.0) * error)
+        turn, error = trim_turn(up, w.trim_gain, dt)
         self.plane = wl.Plane(turn @ self.plane.normal, self.plane.offset)
         swings_done = int(t / g.swing_s)
         if swings_done >= k.total:
@@ -584,36 +513,13 @@ class WalkJob:
         leg = g.swinging(t) if swings_done < k.total else None
         if leg != k.swinging:
             self._next_swing(k, leg, up)
-        self.swing_leg = leg or ""
+        self.shell.swing_leg = leg or ""
         k.knees, hips = self._tick_pose(t, leg, error, dt, k.knees)
         ses.commander.send_pose(k.knees, hips)
-        self.odometry = g.speed_m_s * min(t, k.total * g.swing_s)
-        s.odometry_m = self.odometry
-        wall_done, slept_done = time.perf_counter(), slept()
-        s.tick_ms.append(((wall_done - k.wall_prev) - (slept_done - k.slept_prev)) * 1e3)
-        s.late_ticks += (wall_done - k.wall_prev) > 1.5 * k.period
-        k.wall_prev, k.slept_prev = wall_done, slept_done
-        s.ticks += 1
-        if now >= k.next_check:
-            k.next_check = now + w.maestro_check_s
-            self._check_controller()
+        self.shell.odometry = g.speed_m_s * min(t, k.total * g.swing_s)
+        s.odometry_m = self.shell.odometry
+        self.shell.ticked(s)
         return swings_done < k.total
-
-    def _watch_tilt(self, s, k: _Ticks, up, now: float) -> None:
-        """A fall, or a tilt beyond the limit for too long, is a fault."""
-        w = self.walk
-        a = tilt_angle(up)
-        if a > FALL_TILT_RAD:
-            s.fell = True
-            raise WalkFault(f"the robot fell: the body is tilted {math.degrees(a):.1f} deg")
-        if a > w.max_tilt_rad:
-            k.tilted_since = now if k.tilted_since is None else k.tilted_since
-            if now - k.tilted_since > w.max_tilt_s:
-                raise WalkFault(f"the body tilted {math.degrees(a):.2f} deg (over "
-                                f"{math.degrees(w.max_tilt_rad):g} deg for {w.max_tilt_s:g} s) while "
-                                f"walking: a stalled servo, a foot that lost the ground or slipped")
-        else:
-            k.tilted_since = None
 
     def _next_swing(self, k: _Ticks, leg, up) -> None:
         """The swing leg changes: the last one lands (its pre-turn learns), the next one's lift
@@ -645,32 +551,6 @@ class WalkJob:
             self._swing_error = (self._swing_error[0] + w_ff * error, self._swing_error[1] + w_ff)
         return self.poses.pose_at(plane, t, knees)
 
-    def _check_controller(self) -> None:
-        """The controller's errors, read every ``maestro_check_s``: any is a fault."""
-        ses = self.session
-        errors = ses.commander.note_errors("while walking")
-        if errors:
-            raise WalkFault(f"{ses.commander.name()} reported {'; '.join(errors)} while walking: "
-                            f"its servos may have gone to their error positions, so no pose is "
-                            f"trusted; walking stopped")
-
-    def _walk_figures(self, s) -> None:
-        if self.t_walk0 is not None and self.t_walk1 is None:  # ended by a fault or a signal
-            s.walk_s = self.session.now() - self.t_walk0
-        if s.tick_ms:
-            s.tick_ms_median, s.tick_ms_max = statistics.median(s.tick_ms), max(s.tick_ms)
-        if self.gait is not None:
-            s.strides = s.odometry_m / (self.gait.speed_m_s * self.gait.period_s)  # cycles
-        s.distance_m = s.odometry_m
-        if s.walk_s > 0:
-            s.speed_m_s = s.distance_m / s.walk_s
-        if self.walk_trace:
-            R = self.session.model.imu_rotation
-            rp = np.array([tilt.paper_roll_pitch(R.T @ u) for _, u in self.walk_trace])
-            s.roll_rms_deg = math.degrees(float(np.sqrt(np.mean(rp[:, 0] ** 2))))
-            s.pitch_rms_deg = math.degrees(float(np.sqrt(np.mean(rp[:, 1] ** 2))))
-            s.tilt_max_deg = math.degrees(max(tilt_angle(u) for _, u in self.walk_trace))
-
 
 class WalkRunner(SessionFront):
     """The front of a walk: a session running a :class:`WalkJob`.
@@ -693,12 +573,12 @@ class WalkRunner(SessionFront):
 
     @property
     def walk_trace(self) -> list:
-        return self.job.walk_trace
+        return self.job.shell.walk_trace
 
     @property
     def t_walk0(self):
-        return self.job.t_walk0
+        return self.job.shell.t_walk0
 
     @property
     def t_walk1(self):
-        return self.job.t_walk1
+        return self.job.shell.t_walk1
