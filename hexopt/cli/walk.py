@@ -19,6 +19,11 @@ the wave gait on a slope (the paper's S3111 carry it on up to ~2°, and ``hexopt
 walk whose lifts would load a knee beyond ``[servos] max_knee_load_fraction``, before anything
 moves).
 
+A model with 3-DOF legs (``[legs] kind = "serial-3dof"``, models/freenove_big_hexapod.toml)
+walks the gait its statics choose (tripod, else tetrapod, else wave) with the body level; it
+takes every option here but ``--terrain ramp``, and ``--heading`` is bounded only by the
+joints' limits (docs/walking.md, "Walking a 3-DOF robot").
+
 Exit codes: 0 walked the distance, 1 interrupted (Ctrl-C or SIGTERM), 2 fault (a bad argument,
 a walk the legs cannot make, a refused lift, a driver fault, a fall), with one ``error: ...``
 line on stderr. ``--summary`` and ``--log`` are complete whatever happens.
@@ -127,7 +132,6 @@ def _walk(args, log_path) -> _Walked:
     record (:func:`hexopt.record.record_early_end`)."""
     from hexopt.errors import HexoptError
     from hexopt.record import RunLog, record_early_end
-    from hexopt.robot.leg_kinds import require_rod_linkage
     from hexopt.robot.model import load_model
     from hexopt.runner import RunnerConfig
     from hexopt.scenarios import default_model
@@ -136,13 +140,13 @@ def _walk(args, log_path) -> _Walked:
     summary, log = WalkSummary(calibration=args.calibration), None
     try:
         model = load_model(args.model or default_model(WALK_MODEL))
-        require_rod_linkage(model, "hexopt walk")  # the gait and the twin are 2-DOF so far
+        _refuse_for_legs(args, model)
         from hexopt.cli.robot import check_robot_arguments
 
         check_robot_arguments(args, model, "hexopt walk")
         config = RunnerConfig(tolerance=math.radians(args.tolerance))
         walk = _walk_config(args)
-        log = RunLog(log_path, model.leg_names, columns=_columns(args.sim))
+        log = RunLog(log_path, model.leg_names, columns=_columns(args.sim), joint_names=model.joint_names)
         cal = None
         if args.calibration:
             from hexopt.calibration.file import read
@@ -180,6 +184,18 @@ def _walk_twin(args, model, config, walk, log, cal):
     return run.summary
 
 
+def _refuse_for_legs(args, model) -> None:
+    """What a 3-DOF walk cannot take, in one line (HexoptError): ``--terrain ramp`` (its plan
+    keeps the feet on one plane; the rod-linkage walk's height replanning over the bend is not
+    done for these legs)."""
+    from hexopt.errors import HexoptError
+    from hexopt.robot.leg_kinds import SERIAL_3DOF
+
+    if model.leg_kind == SERIAL_3DOF and args.terrain != "plane":
+        raise HexoptError(f"--terrain {args.terrain}: not for {SERIAL_3DOF} legs ({model.path}): their walk keeps "
+                          f"the feet on the one plane measured at the start (walk them on --terrain plane)")
+
+
 def _columns(sim: bool) -> tuple:
     """The log's extra columns: the gait's, and on the twin the body's position."""
     if sim:
@@ -195,16 +211,17 @@ def _walk_robot(args, model, config, walk, log, cal):
     """The real robot, opened and locked by :func:`hexopt.cli.robot.open_robot`."""
     from hexopt.cli.robot import open_robot
     from hexopt.servo import ServoMap
-    from hexopt.walking.walker import WALK_DLPF, SleepMeter, WalkRunner
+    from hexopt.walking.serial_walker import walk_runner
+    from hexopt.walking.walker import WALK_DLPF, SleepMeter
 
     meter = SleepMeter(time.sleep)  # the ticks' cost leaves the waits for the IMU out
     with open_robot(args, imu_options={"dlpf": WALK_DLPF, "sleep": meter}, model=model, calibration=cal) as robot:
         print(f"robot: {model.name}, {robot.describe()}")
         if robot.rest_pose:
             print(robot.rest_pose)
-        return WalkRunner(model, robot.imu, robot.maestro, ServoMap.from_model(model), config=config,
-                          log=log, walk=walk, calibration=cal, calibration_path=args.calibration,
-                          sleep=meter, sleep_meter=meter).run()
+        return walk_runner(model, robot.imu, robot.maestro, ServoMap.from_model(model), config=config,
+                           log=log, walk=walk, calibration=cal, calibration_path=args.calibration,
+                           sleep=meter, sleep_meter=meter).run()
 
 
 def _report(s, wall: float, log_path) -> None:

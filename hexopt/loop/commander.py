@@ -270,6 +270,18 @@ class Commander:
         if self.compensator is not None:
             self.compensator.reset(self.ledger.held_us)
 
+    def send_joints(self, q) -> None:
+        """:meth:`send_pose` for legs of any kind: ``q`` (6, n) rad in :attr:`PoseLedger.q`
+        layout (a 3-DOF walk's tick), its pulse limits checked (ServoLimitError: nothing sent),
+        then every target at once, no wait."""
+        q = np.asarray(q, float)
+        targets = self.servo_map.targets(joints={j: q[:, k] for k, j in enumerate(self.ledger.model.joint_names)})
+        self.servo.set_targets(targets)
+        self.ledger.sent(targets)
+        self.ledger.set_q(q)
+        if self.compensator is not None:
+            self.compensator.reset(self.ledger.held_us)
+
     def wait_for_servos(self, what: str) -> None:
         """Read the IMU (the trace) while the controller says the servos move.
 

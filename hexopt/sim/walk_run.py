@@ -2,11 +2,13 @@
 benchmark, notebook 04).
 
 The twin stands on the slope (or, with ``terrain="ramp"``, on the flat start of
-:class:`hexopt.sim.terrain.Ramp`), serves its emulated MPU-6050 and Maestro, and the
-:class:`hexopt.walking.walker.WalkRunner` walks it exactly as it walks a robot. What only the
-twin knows is added here, never fed to the runner: the body's true attitude and position after
-every clock advance, the stance feet's slip (:class:`hexopt.sim.slip.StanceSlip`, told of each
-lift and landing), whether the body touched the ground.
+:class:`hexopt.sim.terrain.Ramp`), serves its emulated MPU-6050 and Maestro, and the walk's
+front for the model's legs (:func:`hexopt.walking.serial_walker.walk_runner`: the rod-linkage
+:class:`~hexopt.walking.walker.WalkRunner` or the 3-DOF
+:class:`~hexopt.walking.serial_walker.SerialWalkRunner`) walks it exactly as it walks a robot.
+What only the twin knows is added here, never fed to the runner: the body's true attitude and
+position after every clock advance, the stance feet's slip (:class:`hexopt.sim.slip.StanceSlip`,
+told of each lift and landing), whether the body touched the ground.
 """
 
 from __future__ import annotations
@@ -100,7 +102,7 @@ def walk_on_twin(model, *, inclination: float, yaw: float, walk: WalkConfig = Wa
     caller closes it).
     """
     from hexopt.sim.slip import StanceSlip
-    from hexopt.walking.walker import WalkRunner
+    from hexopt.walking.serial_walker import walk_runner
 
     ramp, placed = _terrain(terrain, inclination, yaw, walk)
     wall0 = time.perf_counter()
@@ -115,7 +117,7 @@ def walk_on_twin(model, *, inclination: float, yaw: float, walk: WalkConfig = Wa
             s.log.set_source(f"body_{c}_m", lambda i=i: float(truth.position[i]))
         feet = StanceSlip(s.twin)
         meter = s.sleep  # the ticks' cost leaves the simulator out
-        runner = WalkRunner(model, s.imu, s.maestro, s.servo_map, config=config, log=s.log,
+        runner = walk_runner(model, s.imu, s.maestro, s.servo_map, config=config, log=s.log,
                             now=s.clock.now, sleep=meter, sleep_meter=meter, walk=walk, feet=feet,
                             slip=lambda: max((m for _, m in feet.stances), default=feet()),
                             calibration=calibration, calibration_path=calibration_path)

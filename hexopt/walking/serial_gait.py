@@ -220,6 +220,31 @@ def ground(model, inclination: float = 0.0, yaw: float = 0.0, heading: float = 0
                   inclination=float(inclination), yaw=float(yaw), heading=float(heading))
 
 
+def ground_of_plane(normal, offset: float, heading: float) -> Ground:
+    """The :class:`Ground` of a level body whose feet stand on the plane ``normal · p = offset``
+    (body frame, m; the normal turned up if given down), walking at ``heading`` (rad, from body
+    +x): the plane a robot measures under its feet, where :func:`ground` draws one.
+
+    Raises
+    ------
+    ValueError
+        A normal that is not finite, or a plane at 45 deg or steeper.
+    """
+    n = np.asarray(normal, float)
+    if not (n.shape == (3,) and np.all(np.isfinite(n)) and np.linalg.norm(n) > 0 and math.isfinite(offset)):
+        raise ValueError(f"the ground plane: a finite normal and offset, got {normal!r}, {offset!r}")
+    sign = 1.0 if n[2] >= 0 else -1.0
+    n, offset = sign * n / np.linalg.norm(n), sign * float(offset) / float(np.linalg.norm(normal))
+    inclination = math.atan2(math.hypot(n[0], n[1]), n[2])
+    if not inclination < math.pi / 4:
+        raise ValueError(f"the ground plane: must be under 45 deg, got {math.degrees(inclination):.1f} deg")
+    up_hill = math.atan2(-n[1], -n[0]) if math.hypot(n[0], n[1]) > 1e-12 else heading
+    w = np.array([math.cos(heading), math.sin(heading), 0.0])
+    d = w - (w @ n) * n
+    return Ground(normal=n, offset=offset, direction=d / np.linalg.norm(d), inclination=float(inclination),
+                  yaw=float(math.remainder(heading - up_hill, 2 * math.pi)), heading=float(heading))
+
+
 def neutral_feet(model, grnd: Ground) -> np.ndarray:
     """Each leg's neutral foot point (6, 3), body frame, m: its stance foot's x and y on the
     ground (``model.leg_names`` order)."""

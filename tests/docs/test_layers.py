@@ -186,7 +186,8 @@ ONBOARD = ["hexopt.compiled.runtime", "hexopt.solve", "hexopt.imu", "hexopt.serv
            "hexopt.cli.level", "hexopt.cli.drivers", "hexopt.cli.robot", "hexopt.cli.pca9685_servo",
            "hexopt.servo.pca9685", "hexopt.loop.rest_pose", "hexopt.levelling.plan_table",
            "hexopt.stepping.reposition_run",
-           "hexopt.walking.gait", "hexopt.walking.legs", "hexopt.walking.walker", "hexopt.cli.walk"]
+           "hexopt.walking.gait", "hexopt.walking.legs", "hexopt.walking.walker", "hexopt.cli.walk",
+           "hexopt.walking.walk_shell", "hexopt.walking.serial_walker"]
 
 
 def _import_with_blocked(modules, blocked, then: str = ""):

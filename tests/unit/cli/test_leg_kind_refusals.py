@@ -18,10 +18,7 @@ FREENOVE = "models/freenove_big_hexapod.toml"
 
 @pytest.mark.parametrize("argv,what", [
     (["-m", "hexopt", "plot-leg", FREENOVE, "-o", "{tmp}/leg.png"], "hexopt plot-leg"),
-    (["-m", "hexopt", "calibrate", "--sim", "--model", FREENOVE, "-o", "{tmp}/cal.toml"], "hexopt calibrate"),
-    (["-m", "hexopt", "walk", "--sim", "--model", FREENOVE], "hexopt walk"),
-    (["-m", "hexopt", "emulate", "maestro", "--model", FREENOVE], "the Maestro emulator's settings"),
-], ids=["plot-leg", "calibrate-sim", "walk-sim", "emulate-maestro"])
+], ids=["plot-leg"])
 def test_a_3dof_model_is_refused_with_one_line(tmp_path, argv, what):
     argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
     r = subprocess.run([sys.executable, *argv], capture_output=True, text=True, cwd=ROOT, timeout=120)
