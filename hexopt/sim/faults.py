@@ -460,10 +460,10 @@ class Pca9685Flaky(Fault):
 
 
 class Pca9685Stuck(Fault):
-    """From the first move on, the output of the knee whose foot that move raises most keeps
-    the pulse it had; its registers take every command and read back as written, so only the
-    body's response can tell (the leg keeps carrying the body where it was, as a jammed
-    servo's would)."""
+    """From the first move on, the output of the knee whose foot that move raises most (on
+    3-DOF legs the joint, as :class:`ServoStall` chooses it) keeps the pulse it had; its
+    registers take every command and read back as written, so only the body's response can
+    tell (the leg keeps carrying the body where it was, as a jammed servo's would)."""
 
     name = "pca9685-stuck"
 
@@ -472,15 +472,9 @@ class Pca9685Stuck(Fault):
             return
         bank, before = twin.servos, fs.pulses_before_first_move
         now = twin.maestro.positions_us()  # the first move's pulses: the servos take them this step
-        knees = [i for i, c in enumerate(bank.calibrations) if c.name.endswith(".knee")]
-
-        def rise(i):  # how far the move raises this leg's foot toward the body, m
-            cal = bank.calibrations[i]
-            leg = cal.name.split(".")[0]
-            return float(tip_height(twin.model, leg, cal.angle_rad(now[cal.channel]))
-                         - tip_height(twin.model, leg, bank.angle[i]))
-
-        i = max(knees, key=rise)
+        goal = {i: cal.angle_rad(now[cal.channel]) for i, cal in enumerate(bank.calibrations)}
+        rises = (_serial_rises if twin.model.leg_kind == SERIAL_3DOF else _knee_rises)(twin.model, bank, goal)
+        i = max(rises, key=rises.get)
         cal = bank.calibrations[i]
         board, output = divmod(cal.channel, PCA9685_OUTPUTS)
         us = twin.boards[board].stick(output, before[cal.channel])

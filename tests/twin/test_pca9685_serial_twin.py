@@ -98,3 +98,24 @@ def test_hexopt_level_sim_levels_it_through_the_boards(model, tmp_path, args):
         assert s["iterations"] == 1 and s["true_tilt_deg"] < 0.3
     if "--hold" in args:
         assert s["hold_s"] == pytest.approx(3.0, abs=0.1) and s["hold_tilt_rms_deg"] < 0.3
+
+
+@pytest.mark.parametrize("fault,code", [("pca9685-reset", 0), ("pca9685-unplug", 2), ("pca9685-i2c-flaky", 0),
+                                        ("pca9685-stuck", 2)])
+def test_the_pca9685_faults_on_the_3dof_twin(model, tmp_path, fault, code):
+    """As drawn, each board fault ends as it does on the paper robot: a reset board restarted
+    and the body levelled, one gone from the bus one error line naming it, a flaky shared bus
+    retried, a stuck output (the joint whose turn raises its foot most) the body's response."""
+    r, s = _level(tmp_path, "--ideal", "--fault", fault)
+    assert r.returncode == code, r.stdout + r.stderr
+    assert "Traceback" not in r.stderr
+    if fault == "pca9685-reset":
+        assert s["reinits"] == 1 and s["true_tilt_deg"] < 0.3
+    elif fault == "pca9685-unplug":
+        assert s["outcome"] == "fault" and "0x40" in s["message"] and "Remote I/O error" in s["message"]
+    elif fault == "pca9685-i2c-flaky":
+        assert s["outcome"] == "done" and set(s["i2c_retries"]) == {"MPU-6050 on I2C bus twin address 0x68",
+                                                                    "PCA9685 0x40, 0x41 on I2C bus twin"}
+    else:
+        assert s["outcome"] == "fault" and "did not respond as commanded" in s["message"]
+        assert "stuck at" in r.stdout and ".femur" in r.stdout
