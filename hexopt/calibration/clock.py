@@ -143,16 +143,17 @@ def clock_note(model, tolerance, cut, calibration=None) -> str | None:
 
 def fitted_clock(model, theta, sigma) -> dict:
     """The calibration's ``clock_factor`` and ``clock_factor_sigma`` from a fit's parameters
-    (after the :data:`~hexopt.calibration.observation.N_PARAMS` every model has: each board's
-    clock error ``e``, the factor ``1 + e``); empty for a model without PCA9685 boards, or a fit
-    without them."""
-    from hexopt.calibration import observation as ob
+    (after the parameters every model of its leg kind has, from its layout's ``CLOCK``: each
+    board's clock error ``e``, the factor ``1 + e``); empty for a model without PCA9685 boards,
+    or a fit without them."""
+    from hexopt.calibration.estimate import layout
 
     n = model.controller.boards if is_pca9685(model) else 0
-    if not n or len(theta) < ob.N_PARAMS + n:  # a fit without the clocks
+    k = layout(model).CLOCK
+    if not n or len(theta) < k + n:  # a fit without the clocks
         return {}
-    return {"clock_factor": tuple(1.0 + float(theta[ob.N_PARAMS + b]) for b in range(n)),
-            "clock_factor_sigma": tuple(float(sigma[ob.N_PARAMS + b]) for b in range(n))}
+    return {"clock_factor": tuple(1.0 + float(theta[k + b]) for b in range(n)),
+            "clock_factor_sigma": tuple(float(sigma[k + b]) for b in range(n))}
 
 
 def run_note(model, calibration=None) -> str | None:

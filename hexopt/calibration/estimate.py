@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hexopt.calibration import observation as ob
+from hexopt.calibration import serial_observation as so
 from hexopt.errors import HexoptError
 from hexopt.robot.servo import PCA9685_OSCILLATOR_TOLERANCE
 
@@ -62,6 +63,17 @@ PRIOR_SIGMA = np.array([math.radians(3.0)] * 2 + [0.05] * 6 + [math.radians(2.0)
                        + [HIP_HEIGHT_TOLERANCE_M / math.sqrt(3)] * ob.N_LEGS
                        + [LINK_TOLERANCE_M / math.sqrt(3)] * (ob.N_LEGS * ob.N_LINK)
                        + [math.radians(2.0)] * 2 + [PLATE_TILT_TOLERANCE_RAD / math.sqrt(3)] * 2)
+#: The 3-DOF layout's prior 1σ (:mod:`hexopt.calibration.serial_observation`): the same
+#: figures where the parameter is the same; each femur's and tibia's gain 5 % and offset 2° (a
+#: builder's trim of the horns, as the knees'); each foot's height by its coxa mount's hole and
+#: each femur's and tibia's length as cut (both :data:`HIP_HEIGHT_TOLERANCE_M`: 3D-printed or
+#: acrylic parts drilled by hand, the tolerance the twin builds them with).
+SERIAL_PRIOR_SIGMA = np.array([math.radians(3.0)] * 2 + [0.05] * 12 + [math.radians(2.0)] * 12
+                              + [math.radians(2.0)] * 2 + [math.nan, 0.005, 0.005]
+                              + [0.024, 0.012, 0.012, 0.024]
+                              + [HIP_HEIGHT_TOLERANCE_M / math.sqrt(3)] * so.N_LEGS
+                              + [HIP_HEIGHT_TOLERANCE_M / math.sqrt(3)] * (so.N_LEGS * len(so.LINKS))
+                              + [math.radians(2.0)] * 2 + [PLATE_TILT_TOLERANCE_RAD / math.sqrt(3)] * 2)
 #: Prior 1σ of each PCA9685 board's clock error (:data:`hexopt.calibration.observation.CLOCK`):
 #: its internal oscillator's ±5 % (:data:`hexopt.robot.servo.PCA9685_OSCILLATOR_TOLERANCE`) as a
 #: uniform tolerance.
@@ -76,9 +88,28 @@ UNOBSERVED_RATIO = 0.5
 MAX_ITERATIONS = 200
 
 
+def layout(model):
+    """The measurement model of ``model``'s leg kind, a module with one interface (the
+    parameter layout's slices, ``nominal_parameters``, ``parameter_names``, ``stand_reading``):
+    :mod:`hexopt.calibration.observation` for rod-linkage legs,
+    :mod:`hexopt.calibration.serial_observation` for 3-DOF ones."""
+    from hexopt.robot.leg_kinds import SERIAL_3DOF
+
+    return so if getattr(model, "leg_kind", None) == SERIAL_3DOF else ob
+
+
+def default_prior_sigma(model) -> np.ndarray:
+    """:data:`PRIOR_SIGMA`, or :data:`SERIAL_PRIOR_SIGMA` for a 3-DOF ``model``."""
+    return SERIAL_PRIOR_SIGMA if layout(model) is so else PRIOR_SIGMA
+
+
 def reported(model) -> np.ndarray:
-    """:data:`REPORTED`, and each PCA9685 board's clock error of ``model``."""
-    return np.r_[REPORTED, ob.CLOCK + np.arange(ob.clock_boards(model))].astype(int)
+    """The level reference, the fitted joints' gains and offsets (:data:`REPORTED` on a
+    rod-linkage robot), and each PCA9685 board's clock error of ``model``."""
+    lay = layout(model)
+    base = np.r_[np.arange(lay.LEVEL.start, lay.LEVEL.stop), np.arange(lay.GAIN.start, lay.GAIN.stop),
+                 np.arange(lay.OFFSET.start, lay.OFFSET.stop)]
+    return np.r_[base, lay.CLOCK + np.arange(ob.clock_boards(model))].astype(int)
 
 
 class CalibrationError(HexoptError):
@@ -91,20 +122,25 @@ class Measurement:
     read (rad), the standard error of each (rad), and the feet on the floor; ``on_stand``: the
     body rested on a stand, legs in the air (the knees and support then play no part)."""
 
-    knees: np.ndarray
-    hips: np.ndarray
+    knees: np.ndarray | None
+    hips: np.ndarray | None
     heading: float
     roll: float
     pitch: float
     stderr: float
     support: tuple[bool, ...] = (True,) * 6
     on_stand: bool = False
+    #: A 3-DOF robot's commanded (coxa, femur, tibia) per leg, (6, 3) rad (``knees`` and
+    #: ``hips`` then None).
+    joints: np.ndarray | None = None
 
     def predicted(self, model, theta):
-        """What the measurement model (:mod:`hexopt.calibration.observation`) predicts for it:
+        """What the measurement model of ``model``'s leg kind (:func:`layout`) predicts for it:
         (roll, pitch), rad, floats or symbols."""
         if self.on_stand:
-            return ob.stand_reading(model, self.heading, theta)
+            return layout(model).stand_reading(model, self.heading, theta)
+        if self.joints is not None:
+            return so.predicted_reading(model, self.joints, self.heading, theta, self.support)
         return ob.predicted_reading(model, self.knees, self.hips, self.heading, theta, self.support)
 
 
@@ -127,26 +163,37 @@ def stop_point_sigma(model) -> list[float]:
     return [leg.knee_servo.deadband_us / 2 / math.sqrt(3) / leg.knee_servo.us_per_rad for leg in model.legs]
 
 
+def _stop_points(model) -> list[tuple[int, int, float]]:
+    """(offset parameter, leg, stop-point 1σ rad) of every fitted joint of ``model``: the
+    knees (:func:`stop_point_sigma`), or a 3-DOF robot's femurs and tibias."""
+    if layout(model) is ob:
+        return [(ob.OFFSET.start + i, i, s) for i, s in enumerate(stop_point_sigma(model))]
+    out = []
+    for joint in so.JOINTS:
+        for i, leg in enumerate(model.legs):
+            servo = leg.servo(joint)
+            out.append((so.offset_index(joint, i), i, servo.deadband_us / 2 / math.sqrt(3) / servo.us_per_rad))
+    return out
+
+
 def _whitening(model, measurements, theta0, stop_points: bool = True):
     """Per measurement the (2, 2) matrix W with Wᵀ W = Σ⁻¹, Σ = the IMU's standard error² · I
     plus the tilt that the knees' random stop points give that pose (each knee's stop-point
     σ through ∂(roll, pitch)/∂θ_knee at ``theta0``): every move lands each knee somewhere new
     inside its dead band, so repeated poses scatter by more than the IMU's noise."""
-    sig = stop_point_sigma(model) if stop_points else [0.0] * ob.N_LEGS
+    joints = _stop_points(model) if stop_points else []
     out = []
     for m in measurements:
         cov = np.eye(2) * m.stderr ** 2
-        for i in range(ob.N_LEGS):
-            if m.on_stand or not m.support[i] or sig[i] == 0:
+        for k, i, sig in joints:
+            if m.on_stand or not m.support[i] or sig == 0:
                 continue
             h = 1e-5
             tp, tm = np.array(theta0, float), np.array(theta0, float)
-            tp[ob.OFFSET.start + i] += h
-            tm[ob.OFFSET.start + i] -= h
-            rp = ob.predicted_reading(model, m.knees, m.hips, m.heading, list(tp), m.support)
-            rm = ob.predicted_reading(model, m.knees, m.hips, m.heading, list(tm), m.support)
-            j = (np.array(rp) - np.array(rm)) / (2 * h)
-            cov += sig[i] ** 2 * np.outer(j, j)
+            tp[k] += h
+            tm[k] -= h
+            j = (np.array(m.predicted(model, list(tp))) - np.array(m.predicted(model, list(tm)))) / (2 * h)
+            cov += sig ** 2 * np.outer(j, j)
         out.append(np.linalg.inv(np.linalg.cholesky(cov)))
     return out
 
@@ -203,20 +250,22 @@ def _describe(v: np.ndarray, names=ob.PARAMETERS) -> str:
     return " ".join(terms)
 
 
-def prior(model, prior_sigma=PRIOR_SIGMA) -> tuple[np.ndarray, np.ndarray]:
+def prior(model, prior_sigma=None) -> tuple[np.ndarray, np.ndarray]:
     """(mean, 1σ) of the priors: the robot as drawn, with the compliance of the model's servos
     carrying its mass (κ₀ = m g / (stall torque / :data:`PROPORTIONAL_BAND_RAD`), rad/m, 1σ
     :data:`COMPLIANCE_PRIOR_RELATIVE` of it; a 1σ given in ``prior_sigma`` wins), and each
     PCA9685 board's clock at nominal (1σ :data:`CLOCK_PRIOR_SIGMA`, unless ``prior_sigma``
-    gives the clocks' too)."""
-    mean = np.array(ob.nominal_parameters(model))
+    gives the clocks' too); ``prior_sigma`` by default the leg kind's
+    (:func:`default_prior_sigma`)."""
+    lay = layout(model)
+    mean = np.array(lay.nominal_parameters(model))
     kappa0 = model.body_mass * 9.80665 / (model.stall_torque / PROPORTIONAL_BAND_RAD)
-    mean[ob.COMPLIANCE] = kappa0
-    sigma = np.array(prior_sigma, float)
-    if sigma.size == ob.N_PARAMS:
+    mean[lay.COMPLIANCE] = kappa0
+    sigma = np.array(default_prior_sigma(model) if prior_sigma is None else prior_sigma, float)
+    if sigma.size == lay.N_PARAMS:
         sigma = np.r_[sigma, [CLOCK_PRIOR_SIGMA] * ob.clock_boards(model)]
-    if not math.isfinite(sigma[ob.COMPLIANCE]):
-        sigma[ob.COMPLIANCE] = COMPLIANCE_PRIOR_RELATIVE * kappa0
+    if not math.isfinite(sigma[lay.COMPLIANCE]):
+        sigma[lay.COMPLIANCE] = COMPLIANCE_PRIOR_RELATIVE * kappa0
     return mean, sigma
 
 
@@ -226,10 +275,10 @@ def nominal_sag(model):
     (:class:`hexopt.levelling.ground.Sag`)."""
     from hexopt.levelling.ground import Sag
 
-    return Sag(compliance=float(prior(model)[0][ob.COMPLIANCE]), com_xy=(0.0, 0.0))
+    return Sag(compliance=float(prior(model)[0][layout(model).COMPLIANCE]), com_xy=(0.0, 0.0))
 
 
-def estimate(model, measurements: list[Measurement], *, prior_sigma=PRIOR_SIGMA,
+def estimate(model, measurements: list[Measurement], *, prior_sigma=None,
              stop_point_noise: bool = True) -> Estimate:
     """Fit the calibration parameters to ``measurements``.
 
@@ -250,6 +299,7 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=PRIOR_SIGMA,
         if not all(math.isfinite(v) for v in (m.roll, m.pitch, m.stderr)) or m.stderr <= 0:
             raise CalibrationError(f"measurement {i}: not finite or no standard error")
     mean, sigma0 = prior(model, prior_sigma)
+    kappa = layout(model).COMPLIANCE
     rj = _residual_functions(model, measurements, mean, stop_point_noise)
     w = 1.0 / sigma0
 
@@ -263,7 +313,7 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=PRIOR_SIGMA,
     for it in range(1, MAX_ITERATIONS + 1):
         H, gvec = J.T @ J, J.T @ r
         step = np.linalg.solve(H + lam * np.diag(np.diag(H)), -gvec)
-        step[ob.COMPLIANCE] = max(step[ob.COMPLIANCE], -theta[ob.COMPLIANCE])  # κ ≥ 0
+        step[kappa] = max(step[kappa], -theta[kappa])  # κ ≥ 0
         r_new, J_new = full(theta + step)
         new_cost = float(r_new @ r_new)
         if new_cost < cost:
@@ -295,7 +345,7 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=PRIOR_SIGMA,
         if math.sqrt(max(vals[k], 0.0)) > UNOBSERVED_RATIO:
             v = np.zeros(theta.size)
             v[rep] = vecs[:, k]
-            unobserved.append(_describe(v, ob.parameter_names(model)))
+            unobserved.append(_describe(v, layout(model).parameter_names(model)))
     unobserved = tuple(unobserved)
     n_meas = 2 * len(measurements)
     rms = math.sqrt(float(r[:n_meas] @ r[:n_meas]) / n_meas)

@@ -129,15 +129,17 @@ def board_of(model, servo) -> int | None:
     return model.controller.board_output(servo.channel)[0]
 
 
-def commanded_through_clock(model, servo, angle, theta):
+def commanded_through_clock(model, servo, angle, theta, clock: int = CLOCK):
     """The angle, by ``servo``'s nominal calibration, of the pulse it really gets when commanded
     to ``angle`` (rad) through its board's clock ``theta[CLOCK + b]``: the pulse
     ``p = N + d u (angle − n)`` is emitted as ``p / (1 + e)``. ``angle`` itself on a Maestro, or
-    when ``theta`` has no entry for the board (a perfect clock)."""
+    when ``theta`` has no entry for the board (a perfect clock). ``clock``: where the layout
+    keeps board 0's error (:data:`CLOCK` here; the 3-DOF layout's own,
+    :mod:`hexopt.calibration.serial_observation`)."""
     b = board_of(model, servo)
-    if b is None or len(theta) <= CLOCK + b:
+    if b is None or len(theta) <= clock + b:
         return angle
-    e = theta[CLOCK + b]
+    e = theta[clock + b]
     n = servo.neutral_angle
     return n + ((angle - n) - servo.neutral_us * e / (servo.direction * servo.us_per_rad)) / (1.0 + e)
 
@@ -232,24 +234,27 @@ def paper_roll_pitch(v):
             sym.atan2(v[1], sym.sqrt(v[0] * v[0] + v[2] * v[2])))
 
 
-def imu_reading(model, up_b, theta):
+def imu_reading(model, up_b, theta, level: slice = LEVEL, scale: slice = IMU_SCALE):
     """(roll, pitch), rad: what the IMU reads when gravity-up in the body frame is ``up_b``
-    (the mounting, the tilt sensitivity ``E`` and the level reference)."""
+    (the mounting, the tilt sensitivity ``E`` at ``theta[scale]`` and the level reference at
+    ``theta[level]``; every leg kind's layout keeps them somewhere)."""
     R = model.imu_rotation  # IMU axes -> body axes; its transpose maps body -> IMU
     up_imu = tuple(R[0][k] * up_b[0] + R[1][k] * up_b[1] + R[2][k] * up_b[2] for k in range(3))
     roll, pitch = paper_roll_pitch(up_imu)
-    e = [theta[IMU_SCALE.start + k] for k in range(4)]
-    return (roll + e[0] * roll + e[1] * pitch + theta[LEVEL.start],
-            pitch + e[2] * roll + e[3] * pitch + theta[LEVEL.start + 1])
+    e = [theta[scale.start + k] for k in range(4)]
+    return (roll + e[0] * roll + e[1] * pitch + theta[level.start],
+            pitch + e[2] * roll + e[3] * pitch + theta[level.start + 1])
 
 
-def stand_reading(model, heading: float, theta):
+def stand_reading(model, heading: float, theta, *, level: slice = LEVEL, scale: slice = IMU_SCALE,
+                  stand: slice = STAND_SLOPE, plate: slice = PLATE):
     """(roll, pitch), rad: what the IMU reads with the body plate resting on a stand, the robot
-    at ``heading`` on it: the plate's underside (normal ``theta[PLATE]`` in body axes) lies on
-    the stand's top (slope ``theta[STAND_SLOPE]``), whatever the legs do."""
-    px, py = theta[PLATE.start], theta[PLATE.start + 1]
-    plate = (px, py, sym.sqrt(1.0 - px * px - py * py))
-    return imu_reading(model, rotate_z_to(plate, floor_up(theta, heading, STAND_SLOPE)), theta)
+    at ``heading`` on it: the plate's underside (normal ``theta[plate]`` in body axes) lies on
+    the stand's top (slope ``theta[stand]``), whatever the legs do (the slices: where the
+    layout keeps them, this module's by default)."""
+    px, py = theta[plate.start], theta[plate.start + 1]
+    normal = (px, py, sym.sqrt(1.0 - px * px - py * py))
+    return imu_reading(model, rotate_z_to(normal, floor_up(theta, heading, stand)), theta, level, scale)
 
 
 def predicted_reading(model, knees, hips, heading: float, theta, support=None):

@@ -23,6 +23,7 @@ differences) or saved with ``--json`` and fitted elsewhere.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import statistics
 from dataclasses import dataclass, field
@@ -30,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hexopt.calibration import plan as pl
+from hexopt.calibration import serial_plan as sp
 from hexopt.calibration.estimate import Measurement
 from hexopt.hardware import capabilities
 from hexopt.imu import GravityEstimator, StillnessDetector, calibrate_gyro_bias
@@ -37,6 +39,7 @@ from hexopt.imu.errors import ImuError, NotStillError
 from hexopt.imu.registers import STANDARD_GRAVITY
 from hexopt.loop.commander import POLL_SAMPLES, ramp, wait_while_moving
 from hexopt.robot import tilt
+from hexopt.robot.leg_kinds import SERIAL_3DOF
 from hexopt.robot.servo import QUARTERS_PER_US, SERVO_SPEED_LIMIT
 
 #: Approach every pose from this far below (knee angle), rad.
@@ -120,7 +123,9 @@ class Calibrator:
             from hexopt.servo import ServoMap
 
             self.servo_map = ServoMap(self.limits)
-        self.poses = pl.plan(self.limits) if poses is None else poses
+        #: The leg kind's part: its plan, how a pose is reached, what a measurement records.
+        self.poser = (_SerialPoses if getattr(model, "leg_kind", None) == SERIAL_3DOF else _RodLinkagePoses)(self)
+        self.poses = self.poser.plan(self.limits) if poses is None else poses
         self.measure_n = max(20, round(measure_s * imu.sample_rate_hz))
         self.level_measure_n = max(20, round(level_measure_s * imu.sample_rate_hz))
         self.settle_s = settle_s
@@ -158,7 +163,11 @@ class Calibrator:
         self._held = knees
 
     def _move(self, knees, hips, settle_s: float) -> None:
-        self._send(self.servo_map.targets(knees, hips))
+        self._move_to(self.servo_map.targets(knees, hips), settle_s)
+
+    def _move_to(self, targets: dict, settle_s: float) -> None:
+        """Send ``targets`` (quarter-µs by channel), wait for the move to end, then ``settle_s``."""
+        self._send(targets)
         if self.can.moving:  # without the flag the move ended with the host's ramp
             wait_while_moving(self.maestro, self.now, self.now() + TIMEOUT_S, lambda: self.sleep(0.01),
                               lambda: ImuError(f"calibration: servos still moving {TIMEOUT_S:g} s after a command"))
@@ -246,9 +255,9 @@ class Calibrator:
         self._record_magnitude(samples, est)
         roll, pitch = tilt.paper_roll_pitch(est.up_imu)
         se = est.stderr_rad / math.sqrt(2)
-        knees, hips = self.model.stance()
-        self.recording.measurements.append(Measurement(knees, hips, heading, roll, pitch, se,
-                                                       (False,) * len(self.model.leg_names), on_stand=True))
+        self.recording.measurements.append(dataclasses.replace(
+            self.poser.measurement(self.poser.rest_pose(), heading, (roll, pitch, se)),
+            support=(False,) * len(self.model.leg_names), on_stand=True))
         self.recording.log.append(f"stand, heading {math.degrees(heading):.0f} deg: roll {math.degrees(roll):+.4f} "
                                   f"pitch {math.degrees(pitch):+.4f} deg (+-{math.degrees(se):.4f})")
 
@@ -264,13 +273,10 @@ class Calibrator:
                 if self.now() > deadline:
                     raise
         for k, pose in enumerate(self.poses):
-            below = np.maximum(pose.knees - APPROACH, [self.limits.knee_limits(n)[0] for n in self.model.leg_names])
-            self._command(below, pose.hips, arrive=False)
-            self._command(pose.knees, pose.hips)
+            self.poser.go(pose)
             n = self.level_measure_n if pose.is_level_reference else self.measure_n
             roll, pitch, se = self._measure(bias, n)
-            self.recording.measurements.append(Measurement(pose.knees, pose.hips, heading, roll, pitch, se,
-                                                           pose.support))
+            self.recording.measurements.append(self.poser.measurement(pose, heading, (roll, pitch, se)))
             self.recording.log.append(f"heading {math.degrees(heading):.0f} deg, pose {k + 1}/{len(self.poses)}: "
                                       f"roll {math.degrees(roll):+.4f} pitch {math.degrees(pitch):+.4f} deg "
                                       f"(+-{math.degrees(se):.4f})")
@@ -284,6 +290,80 @@ class Calibrator:
         for heading in pl.HEADINGS:
             turn("floor", heading)
             self.run_heading(heading)
-        stance = self.model.stance()
-        self._command(*stance)
+        self.poser.go(self.poser.rest_pose(), approach=False)
         return self.recording
+
+
+class _RodLinkagePoses:
+    """The rod-linkage robot's part of :class:`Calibrator`: its plan
+    (:func:`hexopt.calibration.plan.plan`), each pose approached from :data:`APPROACH` below in
+    knee steps (:meth:`Calibrator._command`)."""
+
+    def __init__(self, cal: Calibrator):
+        self.cal = cal
+
+    @staticmethod
+    def plan(limits) -> list:
+        return pl.plan(limits)
+
+    def rest_pose(self) -> pl.Pose:
+        knees, hips = self.cal.model.stance()
+        return pl.Pose(knees, hips, 0.5, (0.0, 0.0), (True,) * len(knees))
+
+    def go(self, pose, approach: bool = True) -> None:
+        cal = self.cal
+        if approach:
+            lows = [cal.limits.knee_limits(n)[0] for n in cal.model.leg_names]
+            cal._command(np.maximum(pose.knees - APPROACH, lows), pose.hips, arrive=False)
+        cal._command(pose.knees, pose.hips)
+
+    @staticmethod
+    def measurement(pose, heading: float, reading) -> Measurement:
+        return Measurement(pose.knees, pose.hips, heading, *reading, pose.support)
+
+
+class _SerialPoses:
+    """A 3-DOF robot's part of :class:`Calibrator`: its plan
+    (:func:`hexopt.calibration.serial_plan.plan`), the body moved from pose to pose over feet
+    that stay where they stand (:func:`hexopt.levelling.serial_path.body_path`, every step
+    checked against the joint and pulse limits before anything moves), each pose approached
+    from :data:`~hexopt.calibration.serial_plan.APPROACH_M` below."""
+
+    def __init__(self, cal: Calibrator):
+        self.cal = cal
+        self.joints = sp.stance_joints(cal.model)  # held now; the robot starts at its stance
+        self.at = (np.eye(3), np.zeros(3))         # the body now, in the stance's frame
+
+    @staticmethod
+    def plan(limits) -> list:
+        return sp.plan(limits)
+
+    def rest_pose(self) -> sp.SerialPose:
+        return sp.SerialPose(sp.stance_joints(self.cal.model), np.eye(3), np.zeros(3), (0.0, 0.0))
+
+    def go(self, pose, approach: bool = True) -> None:
+        if approach:
+            self._path(pose.rotation, pose.position - [0.0, 0.0, sp.APPROACH_M], arrive=False)
+        self._path(pose.rotation, pose.position, arrive=True)
+
+    def _path(self, rotation, position, arrive: bool) -> None:
+        from hexopt.levelling.serial_path import body_path
+
+        cal, (r0, t0) = self.cal, self.at
+        names = cal.model.legs[0].joint_names
+
+        def joints(q):
+            return {j: q[:, k] for k, j in enumerate(names)}
+
+        steps = body_path(cal.limits, self.joints, r0.T @ rotation, r0.T @ (np.asarray(position) - t0),
+                          check=lambda q: cal.servo_map.check(joints=joints(q)))
+        for k, q in enumerate(steps):
+            last = k == len(steps) - 1
+            cal._move_to(cal.servo_map.targets(joints=joints(q)),
+                         cal.settle_s if (arrive and last) else (STEP_SETTLE_S if last else 0.0))
+            self.joints = q
+        self.at = (np.asarray(rotation, float), np.asarray(position, float))
+
+    @staticmethod
+    def measurement(pose, heading: float, reading) -> Measurement:
+        return Measurement(None, None, heading, *reading, pose.support, joints=pose.joints)

@@ -8,9 +8,10 @@ import math
 import numpy as np
 
 from hexopt.calibration import observation as ob
-from hexopt.calibration.estimate import Estimate
+from hexopt.calibration import serial_observation as so
+from hexopt.calibration.estimate import Estimate, layout
 from hexopt.calibration.clock import fitted_clock
-from hexopt.calibration.file import Calibration, level_up_imu
+from hexopt.calibration.file import Calibration, JointCorrection, level_up_imu
 
 
 def accel_scale_from(magnitudes, imu_level) -> tuple[float, float, float] | None:
@@ -39,8 +40,11 @@ def calibration_from(model, est: Estimate, *, temperature_c: float, method: str,
     self-test bytes, :meth:`hexopt.imu.MPU6050.read_self_test`) and ``maestro_serial_number``
     (the Maestro's USB serial number, :meth:`hexopt.servo.Maestro.usb_serial_number`), the
     robot's identity."""
-    legs = model.leg_names
     th, sg = est.theta, est.sigma
+    if layout(model) is so:
+        return _serial_calibration(model, est, temperature_c=temperature_c, method=method, magnitudes=magnitudes,
+                                   imu_self_test=imu_self_test, maestro_serial_number=maestro_serial_number)
+    legs = model.leg_names
     level = (float(th[ob.LEVEL][0]), float(th[ob.LEVEL][1]))
     return Calibration(
         model_sha256=model.sha256, model_name=model.name,
@@ -58,19 +62,48 @@ def calibration_from(model, est: Estimate, *, temperature_c: float, method: str,
         imu_tilt_sensitivity=tuple(float(v) for v in th[ob.IMU_SCALE]), **fitted_clock(model, th, sg))
 
 
+def _serial_calibration(model, est: Estimate, *, temperature_c, method, magnitudes, imu_self_test,
+                        maestro_serial_number) -> Calibration:
+    """:func:`calibration_from` for a 3-DOF robot: a ``[joints.<leg>.femur]`` and
+    ``[joints.<leg>.tibia]`` entry per leg (the coxas are not observable, so they have none);
+    no ``[load]`` (the joints' compliance is fitted, but the 3-DOF loop does not aim for sag)."""
+    th, sg = est.theta, est.sigma
+    level = (float(th[so.LEVEL][0]), float(th[so.LEVEL][1]))
+    joints = {}
+    for i, leg in enumerate(model.leg_names):
+        for joint in so.JOINTS:
+            g, o = so.gain_index(joint, i), so.offset_index(joint, i)
+            joints[f"{leg}.{joint}"] = JointCorrection(gain=float(th[g]), gain_sigma=float(sg[g]),
+                                                       offset=float(th[o]), offset_sigma=float(sg[o]))
+    return Calibration(
+        model_sha256=model.sha256, model_name=model.name,
+        date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), method=method,
+        temperature_c=float(temperature_c), imu_level=level,
+        accel_scale=accel_scale_from(magnitudes, level), imu_self_test=imu_self_test,
+        maestro_serial_number=maestro_serial_number,
+        imu_level_sigma=(float(sg[so.LEVEL][0]), float(sg[so.LEVEL][1])), joints=joints,
+        unobserved=est.unobserved, imu_tilt_sensitivity=tuple(float(v) for v in th[so.IMU_SCALE]),
+        **fitted_clock(model, th, sg))
+
+
 def report(cal: Calibration, *, truth: dict | None = None, extra: dict | None = None) -> dict:
     """The ``--json`` report: ``model_sha256``, ``estimate``, ``uncertainty`` and (on the twin)
-    ``truth``, each with ``imu_level_offset_deg`` [roll, pitch], ``knee_gain`` and
-    ``knee_offset_deg`` by leg."""
+    ``truth``, each with ``imu_level_offset_deg`` [roll, pitch] and, per calibrated joint kind,
+    ``<joint>_gain`` and ``<joint>_offset_deg`` by leg (``knee_gain``, ``knee_offset_deg`` on a
+    rod-linkage robot; ``femur_…`` and ``tibia_…`` on a 3-DOF one)."""
     deg = math.degrees
+    kinds = dict.fromkeys(key.partition(".")[2] for key in cal.joints)
 
-    def block(level, gain, offset):
-        return {"imu_level_offset_deg": [deg(level[0]), deg(level[1])], "knee_gain": dict(gain),
-                "knee_offset_deg": {k: deg(v) for k, v in offset.items()}}
+    def block(level, gain: str, offset: str):
+        out = {"imu_level_offset_deg": [deg(level[0]), deg(level[1])]}
+        for joint in kinds:
+            out[f"{joint}_gain"] = cal.per_leg(joint, gain)
+            out[f"{joint}_offset_deg"] = {k: deg(v) for k, v in cal.per_leg(joint, offset).items()}
+        return out
 
     out = {"model_sha256": cal.model_sha256,
-           "estimate": block(cal.imu_level, cal.knee_gain, cal.knee_offset),
-           "uncertainty": block(cal.imu_level_sigma, cal.knee_gain_sigma, cal.knee_offset_sigma),
+           "estimate": block(cal.imu_level, "gain", "offset"),
+           "uncertainty": block(cal.imu_level_sigma, "gain_sigma", "offset_sigma"),
            "unobserved": list(cal.unobserved), "temperature_C": cal.temperature_c}
     if cal.clock_factor is not None:  # PCA9685 boards: each one's oscillator / the model's
         out["estimate"]["clock_factor"] = list(cal.clock_factor)

@@ -73,9 +73,9 @@ def _fit_and_write(model, recording, args, *, truth=None, extra=None, imu_self_t
     if cal.accel_scale is not None:
         print(f"accelerometer scale at rest: {cal.accel_scale[0]:.5f} +- {cal.accel_scale[1]:.5f} g "
               f"(poses within {deg(cal.accel_scale[2]):.2f} deg of the level reference)")
-    for leg in model.leg_names:
-        print(f"{leg}.knee: gain {cal.knee_gain[leg]:.4f} +- {cal.knee_gain_sigma[leg]:.4f}, offset "
-              f"{deg(cal.knee_offset[leg]):+.3f} +- {deg(cal.knee_offset_sigma[leg]):.3f} deg")
+    for key, c in cal.joints.items():
+        print(f"{key}: gain {c.gain:.4f} +- {c.gain_sigma:.4f}, offset "
+              f"{deg(c.offset):+.3f} +- {deg(c.offset_sigma):.3f} deg")
     for b, (k, sk) in enumerate(zip(cal.clock_factor or (), cal.clock_factor_sigma or ())):
         print(f"PCA9685 board {b} (0x{model.controller.addresses[b]:02X}): clock factor {k:.4f} +- {sk:.4f} "
               f"({k * model.controller.oscillator_hz / 1e6:.3f} MHz against the model's "
@@ -103,11 +103,9 @@ def _prompt(message: str) -> None:
 
 
 def run_calibrate(args) -> int:
-    from hexopt.robot.leg_kinds import require_rod_linkage
     from hexopt.robot.model import load_model
 
     model = load_model(args.model or default_model())
-    require_rod_linkage(model, "hexopt calibrate")  # the plan and the fit know hips and knees
     from hexopt.cli.robot import check_robot_arguments
 
     check_robot_arguments(args, model, "hexopt calibrate")

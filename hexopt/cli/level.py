@@ -388,21 +388,17 @@ def _check_leg_kind(args, model) -> None:
 
 def uncalibrated_note(args, model=None) -> str:
     """One line for a run without ``--calibration`` on a robot as built: what that costs and the
-    command that calibrates this robot (the same model, bus and port, or build seed); for a
-    serial-3dof robot, that no calibration exists for it yet."""
+    command that calibrates this robot (the same model, bus and port, or build seed)."""
     from hexopt.robot.leg_kinds import SERIAL_3DOF
 
-    if model is not None and model.leg_kind == SERIAL_3DOF:
-        return ("note: uncalibrated: the servos and the IMU's level reference are taken as the model "
-                "draws them, which can leave the body degrees off level; `hexopt calibrate` does not "
-                "yet calibrate serial-3dof legs")
+    servos = "servos" if model is not None and model.leg_kind == SERIAL_3DOF else "knee servos"
     model = "" if args.model is None else f" --model {args.model}"
     if args.sim:
         how = f"hexopt calibrate --sim --build-seed {args.build_seed}{model} -o cal.toml"
     else:
         port = "" if args.port is None else f" --port {args.port}"
         how = f"hexopt calibrate{port} --i2c-bus {args.i2c_bus}{model} -o cal.toml"
-    return (f"note: uncalibrated: the knee servos and the IMU's level reference are taken as the model "
+    return (f"note: uncalibrated: the {servos} and the IMU's level reference are taken as the model "
             f"draws them, which can leave the body a degree off or the slope beyond reach; "
             f"calibrate once with `{how}`, then add --calibration cal.toml")
 

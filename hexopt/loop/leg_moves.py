@@ -11,15 +11,17 @@ the kind.
   feet fixed where they stand, every command the body's path
   (:func:`hexopt.levelling.serial_path.body_path`, a damped one a fraction of it), its
   solution refused below the stability margin, the ground and stability figures from its
-  feet. Not yet for 3-DOF legs: the knee probes (a give-up says so), calibration files, hold
-  mode (refused in one line at the start).
+  feet. A calibration file corrects its femurs' and tibias' servo tables and the IMU's level
+  reference as the rod-linkage robot's knees' (the session's :meth:`Calibration.apply`); no
+  sag aim (the file has no ``[load]`` for these legs). Not yet for 3-DOF legs: the knee probes
+  (a give-up says so).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from hexopt.robot.leg_kinds import SERIAL_3DOF, LegKindError
+from hexopt.robot.leg_kinds import SERIAL_3DOF
 
 
 class RodLinkageMoves:
@@ -111,12 +113,6 @@ class SerialMoves(RodLinkageMoves):
 
     #: Why a give-up of a 3-DOF robot probes nothing.
     NO_PROBES = "; no joint probes before giving up: they are the rod-linkage knees' so far"
-
-    def __init__(self, session):
-        super().__init__(session)
-        if session.calibration is not None:
-            raise LegKindError(f"{SERIAL_3DOF} legs: not yet supported by the levelling loop's "
-                               f"calibration (--calibration) ({session.model.path})")
 
     @staticmethod
     def solver(model, method: str):

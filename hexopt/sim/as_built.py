@@ -402,8 +402,23 @@ class AsBuilt:
         """The calibration report's ``truth``: ``imu_level_offset_deg`` [roll, pitch],
         ``knee_gain`` and ``knee_offset_deg`` by leg."""
         roll, pitch = self.level_reading(model, temperature_c)
-        return {"imu_level_offset_deg": [math.degrees(roll), math.degrees(pitch)],
-                "knee_gain": self.knee_gain, "knee_offset_deg": self.knee_offset_deg}
+        out = {"imu_level_offset_deg": [math.degrees(roll), math.degrees(pitch)]}
+        if getattr(model, "leg_kind", None) == SERIAL_3DOF:
+            return {**out, **self._serial_joint_truth(model)}
+        return {**out, "knee_gain": self.knee_gain, "knee_offset_deg": self.knee_offset_deg}
+
+    def _serial_joint_truth(self, model) -> dict:
+        """``femur_gain``, ``femur_offset_deg``, ``tibia_gain``, ``tibia_offset_deg`` by leg of a
+        3-DOF robot: its servos' own, the tibia's offset with its link's bend as cut (the foot
+        off the tibia's line turns the foot as a tibia offset does: a_t = α − β − b)."""
+        out = {}
+        for k, joint in ((1, "femur"), (2, "tibia")):
+            out[f"{joint}_gain"] = {n: float(self.servo_gain[3 * i + k]) for i, n in enumerate(self.leg_names)}
+            out[f"{joint}_offset_deg"] = {
+                n: math.degrees(self.servo_offset[3 * i + k]
+                                + (self.linkages[i].tibia_bend - model.legs[i].links.tibia_bend if k == 2 else 0.0))
+                for i, n in enumerate(self.leg_names)}
+        return out
 
     # -- geometry -------------------------------------------------------------------------
 

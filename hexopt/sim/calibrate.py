@@ -36,6 +36,29 @@ TURN_S = 30.0
 PLACEMENTS = tuple(("stand", h) for h in pl.HEADINGS) + tuple(("floor", h) for h in pl.HEADINGS)
 
 
+def stance_feet(model) -> np.ndarray:
+    """The feet (6, 3), body frame, m, at ``model``'s stance, either leg kind."""
+    from hexopt.robot.leg_kinds import SERIAL_3DOF
+
+    if getattr(model, "leg_kind", None) == SERIAL_3DOF:
+        from hexopt.calibration.serial_plan import stance_joints
+        from hexopt.levelling.serial_path import feet_of
+
+        return feet_of(model, stance_joints(model))
+    from hexopt.robot.kinematics import feet
+
+    return feet(model, *model.stance())
+
+
+def fitted_joints(model) -> tuple[str, ...]:
+    """The joints the calibration fits on each leg of ``model``: the knee, or a 3-DOF leg's
+    femur and tibia (:data:`hexopt.calibration.serial_observation.JOINTS`)."""
+    from hexopt.calibration.estimate import layout
+    from hexopt.calibration import serial_observation as so
+
+    return so.JOINTS if layout(model) is so else ("knee",)
+
+
 @dataclass(frozen=True)
 class TwinCalibrationRun:
     """What :func:`calibrate_on_twin` measured: the recording, the simulated time it took (s),
@@ -79,7 +102,7 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
     from hexopt.sim.stand import Stand
 
     build = twin_build(model, build_seed, ideal)
-    stand = Stand.for_model(model, *model.stance())
+    stand = Stand.for_feet(model, stance_feet(model))
 
     floor_yaw = float(np.random.default_rng([seed, 0xCA1]).uniform(-math.pi, math.pi))
     recording, sim_time, self_test, serial_number = Recording(), 0.0, None, None
@@ -108,14 +131,15 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
                 conditions = RunConditions(ambient_c=twin.conditions.ambient_c,
                                            powered_for_s=twin.conditions.powered_for_s
                                            + twin.clock.now() + TURN_S)
-    truth = None
     if build is not None:
         truth = build.truth(model, temperature_c=recording.temperature_c)
         if build.board_clock_error.size:  # each PCA9685 board's oscillator / the model's
             truth["clock_factor"] = [1.0 + float(e) for e in build.board_clock_error]
-    else:
-        truth = {"imu_level_offset_deg": [0.0, 0.0], "knee_gain": {n: 1.0 for n in model.leg_names},
-                 "knee_offset_deg": {n: 0.0 for n in model.leg_names}}
+    else:  # the robot as drawn: no errors at all
+        truth = {"imu_level_offset_deg": [0.0, 0.0]}
+        for joint in fitted_joints(model):
+            truth[f"{joint}_gain"] = {n: 1.0 for n in model.leg_names}
+            truth[f"{joint}_offset_deg"] = {n: 0.0 for n in model.leg_names}
     return TwinCalibrationRun(recording=recording, sim_time_s=sim_time, truth=truth, imu_self_test=self_test,
                               maestro_serial_number=serial_number)
 

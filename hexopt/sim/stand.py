@@ -51,8 +51,15 @@ class Stand:
     def for_model(cls, model, knees, hips, clearance_m: float = 0.03) -> "Stand":
         """A stand tall enough that, with the body on it and the legs at ``knees``, ``hips``
         (rad), the lowest foot hangs ``clearance_m`` above the ground."""
+        return cls.for_feet(model, feet(model, knees, hips), clearance_m)
+
+    @classmethod
+    def for_feet(cls, model, tips, clearance_m: float = 0.03) -> "Stand":
+        """A stand tall enough that, with the body on it, the lowest of ``tips`` ((6, 3), body
+        frame, m: any leg kind's feet in the pose the legs hold) hangs ``clearance_m`` above
+        the ground."""
         bottom = -model.body_size[2] / 2
-        lowest = float(np.min(feet(model, knees, hips)[:, 2]))
+        lowest = float(np.min(np.asarray(tips, float)[:, 2]))
         return cls(height_m=bottom - lowest + clearance_m)
 
     def mjcf(self, R_g, contact: str) -> str:

@@ -1,7 +1,8 @@
 """``hexopt level --sim`` on the 3-DOF robot (models/freenove_big_hexapod.toml): the command
 line, the real Maestro and MPU-6050 drivers, the 3-DOF twin. As drawn it levels the paper's
 7.6 deg slope in one iteration with the body truly level within the band; as built and
-uncalibrated it reaches the band by the IMU (the true tilt is the IMU's own error, printed);
+uncalibrated it reaches the band by the IMU (the true tilt is the IMU's own error, and the
+note says how to calibrate);
 beyond the envelope it reports the slope beyond reach and exits 1; in hold mode it keeps the
 body level while the ground steepens; what the 3-DOF robot cannot do yet is one error line."""
 
@@ -37,7 +38,7 @@ def test_as_drawn_it_levels_the_paper_slope_in_one_iteration(tmp_path, freenove_
 def test_as_built_uncalibrated_it_reaches_the_band_by_its_imu(tmp_path, freenove_build):
     r, s = level(tmp_path, "--build-seed", "0")
     assert r.returncode == 0, r.stderr
-    assert "does not yet calibrate serial-3dof legs" in r.stdout
+    assert f"hexopt calibrate --sim --build-seed 0 --model {FREENOVE} -o cal.toml" in r.stdout  # how to fix it
     assert s["outcome"] == "done" and s["iterations"] <= 2
     assert s["build_seed"] == 0 and s["true_tilt_deg"] > 0.3  # the uncalibrated IMU's own error
 

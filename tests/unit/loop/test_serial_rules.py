@@ -17,7 +17,6 @@ from hexopt.loop.config import RunnerConfig
 from hexopt.loop.level_job import LevelJob
 from hexopt.loop.session import Session
 from hexopt.record import RunLog
-from hexopt.robot.leg_kinds import LegKindError
 from hexopt.robot.model import load_model
 
 from scripted import kabsch, serial_rig, tilted_up
@@ -132,10 +131,26 @@ def test_hold_relevels_a_turning_ground_along_the_body_path(freenove, tmp_path):
     assert _largest_slip(freenove, servo, servo_map, imu) <= SENT_SLIP_M
 
 
-def test_what_3dof_legs_do_not_support_yet_is_refused(freenove):
+def test_a_calibration_corrects_the_femurs_and_tibias_and_leaves_the_coxas(freenove):
+    """The session runs on the calibrated servo tables: each femur and tibia commanded to an
+    angle gets the pulse at which it really takes it (offset 0.5°, gain 1.02), the coxas as
+    the model draws them (a 3-DOF calibration has no coxa entries)."""
+    from hexopt.calibration.file import Calibration, JointCorrection
+
     servo, imu, servo_map, clock = serial_rig(freenove, tilted_up(5.0))
-    with pytest.raises(LegKindError, match="serial-3dof legs: not yet supported by the levelling loop's calibration"):
-        Session(freenove, imu, servo, servo_map, config=RunnerConfig(method="closed_form"), calibration=object())
+    c = JointCorrection(gain=1.02, gain_sigma=0.01, offset=0.5 * DEG, offset_sigma=0.1 * DEG)
+    cal = Calibration(freenove.sha256, freenove.name, "2026-12-24T00:00:00+00:00", "test", 25.0, (0.0, 0.0),
+                      (1e-3, 1e-3), joints={f"{leg}.{j}": c for leg in freenove.leg_names for j in ("femur", "tibia")})
+    ses = Session(freenove, imu, servo, servo_map, config=RunnerConfig(method="closed_form"), calibration=cal)
+    for leg, drawn in zip(ses.model.legs, freenove.legs):
+        assert leg.coxa_servo == drawn.coxa_servo
+        for joint in ("femur", "tibia"):
+            s, s0 = leg.servo(joint), drawn.servo(joint)
+            angle = drawn.stance_angle(joint) + 3 * DEG
+            # the joint really turns n + o + g (θ_cmd − n): the corrected table's pulse makes it `angle`
+            commanded = s0.angle_rad(s.pulse_us(angle))  # what the drawn table calls that pulse
+            n = s0.neutral_angle
+            assert n + c.offset + c.gain * (commanded - n) == pytest.approx(angle, abs=1e-9)
 
 
 def test_a_path_outside_the_pulse_limits_sends_nothing(freenove):

@@ -1,0 +1,183 @@
+"""The 3-DOF robot's calibration maths: its plan, its measurement model against an independent
+construction, the fit on synthetic measurements, and the file it writes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hexopt.calibration import estimate as es
+from hexopt.calibration import serial_observation as so
+from hexopt.calibration import serial_plan as sp
+from hexopt.calibration.file import read
+from hexopt.calibration.result import calibration_from, report
+from hexopt.levelling.serial_path import feet_of
+from hexopt.robot.model import load_model
+
+FREENOVE = "models/freenove_big_hexapod.toml"
+
+
+@pytest.fixture(scope="module")
+def model():
+    return load_model(FREENOVE)
+
+
+def independent_feet(model, joints, theta):
+    """The feet (6, 3), body frame, of the robot ``theta`` describes, built from the module
+    docstring's formulas with exact link lengths (the model uses their first-order effect),
+    and each foot's vertical stiffness 1 / ((∂z/∂α)² + (∂z/∂β)²) by the drawn links."""
+    out, weights = [], []
+    for i, leg in enumerate(model.legs):
+        coxa, femur, tibia = joints[i]
+        fs, ts = leg.femur_servo, leg.tibia_servo
+        femur = fs.neutral_angle + theta[so.offset_index("femur", i)] + theta[so.gain_index("femur", i)] * (femur - fs.neutral_angle)
+        tibia = ts.neutral_angle + theta[so.offset_index("tibia", i)] + theta[so.gain_index("tibia", i)] * (tibia - ts.neutral_angle)
+        l1 = leg.links.coxa
+        l2 = leg.links.femur + theta[so.LINK.start + 2 * i]
+        l3 = leg.links.tibia + theta[so.LINK.start + 2 * i + 1]
+        a_t = femur - tibia - leg.links.tibia_bend
+        r = l1 + l2 * math.cos(femur) + l3 * math.cos(a_t)
+        h = l2 * math.sin(femur) + l3 * math.sin(a_t) + theta[so.FOOT_HEIGHT.start + i]
+        yaw = leg.mount_yaw + coxa
+        m = leg.mount_position
+        out.append((m[0] + r * math.cos(yaw), m[1] + r * math.sin(yaw), m[2] + h))
+        dz_femur = leg.links.femur * math.cos(femur) + leg.links.tibia * math.cos(a_t)
+        dz_tibia = -leg.links.tibia * math.cos(a_t)
+        weights.append(1.0 / (dz_femur ** 2 + dz_tibia ** 2))
+    return np.array(out), np.array(weights)
+
+
+def independent_reading(model, joints, heading, theta):
+    """Rigid feet (κ = 0), no tilt sensitivity: the plane by NumPy's weighted least squares
+    (each foot a spring of its stiffness), the body's z turned onto its normal by the smallest
+    rotation (Rodrigues), the floor's up through the heading, the paper's roll and pitch plus
+    the level reference."""
+    tips, w = independent_feet(model, joints, theta)
+    A = np.c_[tips[:, 0], tips[:, 1], np.ones(6)] * np.sqrt(w)[:, None]
+    a, b, _ = np.linalg.lstsq(A, tips[:, 2] * np.sqrt(w), rcond=None)[0]
+    n = np.array([-a, -b, 1.0]) / math.hypot(a, b, 1.0)
+    sx, sy = theta[so.SLOPE]
+    c, s = math.cos(heading), math.sin(heading)
+    up_h = np.array([c * sx + s * sy, -s * sx + c * sy, math.sqrt(1 - sx * sx - sy * sy)])
+    z = np.array([0.0, 0.0, 1.0])
+    v, cos = np.cross(z, n), float(n @ z)
+    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    up_b = (np.eye(3) + K + K @ K / (1 + cos)) @ up_h
+    up_imu = np.asarray(model.imu_rotation).T @ up_b
+    roll = math.atan2(up_imu[0], math.hypot(up_imu[1], up_imu[2]))
+    pitch = math.atan2(up_imu[1], math.hypot(up_imu[0], up_imu[2]))
+    return roll + theta[so.LEVEL.start], pitch + theta[so.LEVEL.start + 1]
+
+
+def drawn_truth(model, seed, scale=1.0):
+    """A parameter vector drawn from the fit's own prior (``scale`` of its σ), rigid servos."""
+    mean, sigma = es.prior(model)
+    th = mean + scale * np.random.default_rng(seed).normal(0.0, 1.0, mean.size) * sigma
+    th[so.COMPLIANCE] = 0.0
+    return th
+
+
+def test_every_pose_keeps_the_feet_where_the_stance_puts_them_inside_the_limits(model):
+    poses = sp.plan(model)
+    assert len(poses) == len(sp.BODY_POSES)  # the reference robot reaches every one
+    stance_feet = feet_of(model, sp.stance_joints(model))
+    for pose in poses:
+        world = feet_of(model, pose.joints) @ pose.rotation.T + pose.position  # body -> stance frame
+        np.testing.assert_allclose(world, stance_feet, atol=1e-9)
+        for i, leg in enumerate(model.legs):
+            for k, joint in enumerate(leg.joint_names):
+                lo, hi = leg.limits(joint)
+                assert lo <= pose.joints[i, k] <= hi
+    assert sum(p.is_level_reference for p in poses) == 3  # stance height, above and below
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+@pytest.mark.parametrize("links", [False, True])
+def test_the_measurement_model_matches_an_independent_construction(model, seed, links):
+    """Exact without the links' length errors; with them (their prior's size, ~0.3 mm), within
+    what their first-order entry in the model leaves: 5e-5 rad (0.003°), a tenth of the IMU's
+    noise over a pose."""
+    th = drawn_truth(model, seed)
+    th[so.IMU_SCALE] = 0.0
+    if not links:
+        th[so.LINK] = 0.0
+    for pose in sp.plan(model)[:6]:
+        for heading in (0.0, math.pi):
+            got = so.predicted_reading(model, pose.joints, heading, list(th))
+            want = independent_reading(model, pose.joints, heading, th)
+            np.testing.assert_allclose(got, want, atol=5e-5 if links else 1e-12)
+
+
+def test_symbols_and_floats_take_one_path(model):
+    ca = pytest.importorskip("casadi")
+    th = drawn_truth(model, 4)
+    th[so.COMPLIANCE] = 3.0
+    pose = sp.plan(model)[3]
+    x = ca.SX.sym("t", th.size)
+    f = ca.Function("r", [x], [ca.vertcat(*so.predicted_reading(model, pose.joints, 0.3, [x[i] for i in range(th.size)]))])
+    np.testing.assert_allclose(np.array(f(th)).ravel(), so.predicted_reading(model, pose.joints, 0.3, list(th)), atol=1e-13)
+
+
+def synthetic(model, th, noise_rad, seed):
+    rng = np.random.default_rng(seed)
+    out = []
+    stand = sp.stance_joints(model)
+    for heading in (0.0, math.pi):
+        r = so.stand_reading(model, heading, list(th))
+        out.append(es.Measurement(None, None, heading, r[0] + rng.normal(0, noise_rad), r[1] + rng.normal(0, noise_rad),
+                                  noise_rad, (False,) * 6, True, joints=stand))
+        for pose in sp.plan(model):
+            r = so.predicted_reading(model, pose.joints, heading, list(th))
+            out.append(es.Measurement(None, None, heading, r[0] + rng.normal(0, noise_rad),
+                                      r[1] + rng.normal(0, noise_rad), noise_rad, pose.support, joints=pose.joints))
+    return out
+
+
+@pytest.mark.parametrize("seed", [5, 6])
+def test_the_fit_finds_what_it_says_it_finds(model, seed):
+    """On a robot drawn from the fit's own prior, every reported parameter lands within 3.5σ
+    of the truth by the fit's own σ, and the level reference to better than 0.05°."""
+    th = drawn_truth(model, seed)
+    noise = math.radians(0.01)
+    est = es.estimate(model, synthetic(model, th, noise, seed), stop_point_noise=False)
+    rep = es.reported(model)
+    z = (est.theta[rep] - th[rep]) / est.sigma[rep]
+    assert np.abs(z).max() < 3.5
+    assert np.abs(np.degrees(est.theta[so.LEVEL] - th[so.LEVEL])).max() < 0.05
+    assert 0.5 < est.rms_residual < 1.5
+    assert est.unobserved  # what the tilt cannot separate is said
+
+
+def test_the_file_has_femur_and_tibia_entries_and_no_coxa(model, tmp_path):
+    th = drawn_truth(model, 7)
+    est = es.estimate(model, synthetic(model, th, math.radians(0.01), 7), stop_point_noise=False)
+    cal = calibration_from(model, est, temperature_c=25.0, method=es.METHOD)
+    assert sorted(cal.joints) == sorted(f"{leg}.{j}" for leg in model.leg_names for j in so.JOINTS)
+    path = tmp_path / "cal.toml"
+    cal.write(path)
+    back = read(path, model)
+    assert back.joints.keys() == cal.joints.keys()
+    for key, c in cal.joints.items():  # the file's rounding: 6 decimals, 5 of a degree
+        assert back.joints[key].gain == pytest.approx(c.gain, abs=1e-6)
+        assert back.joints[key].offset == pytest.approx(c.offset, abs=1e-6)
+    np.testing.assert_allclose(back.imu_level, cal.imu_level, atol=1e-6)
+    corrected, _ = back.apply(model)
+    for i, leg in enumerate(corrected.legs):
+        assert leg.coxa_servo == model.legs[i].coxa_servo
+        c = back.joint(leg.name, "femur")
+        assert leg.femur_servo.neutral_angle == pytest.approx(model.legs[i].femur_servo.neutral_angle + c.offset)
+    out = report(back)
+    assert set(out["estimate"]) >= {"imu_level_offset_deg", "femur_gain", "femur_offset_deg",
+                                    "tibia_gain", "tibia_offset_deg"}
+    assert "knee_gain" not in out["estimate"]
+
+
+def test_the_rod_linkage_report_keeps_its_keys():
+    model = load_model("models/paper_hexapod.toml")
+    mean, sigma = es.prior(model)
+    est = es.Estimate(theta=mean, sigma=sigma, covariance=np.diag(sigma ** 2), unobserved=(),
+                      rms_residual=1.0, iterations=1)
+    out = report(calibration_from(model, est, temperature_c=25.0, method=es.METHOD))
+    assert set(out["estimate"]) == {"imu_level_offset_deg", "knee_gain", "knee_offset_deg"}
