@@ -65,15 +65,13 @@ import re
 import struct
 
 from hexopt.errors import HexoptError
-from hexopt.record import RunLogError
+from hexopt.record import KNEE_HIP, RunLogError
 
 #: The streams (topic -> ROS 2 type).
 TOPICS = {"/imu/data": "sensor_msgs/msg/Imu", "/joint_states": "sensor_msgs/msg/JointState",
           "/rosout": "rcl_interfaces/msg/Log"}
 #: The pulses' stream of a sink with joints beyond the knees and hips (a JointState in µs).
 PULSES_TOPIC = "/servo_pulses"
-#: The joints the knee and hip names of ``/joint_states`` carry.
-KNEE_HIP = ("hip", "knee")
 #: frame_id of the IMU messages (the IMU's own axes: hexopt.robot.model.Model.imu_rotation
 #: turns them into the body frame).
 IMU_FRAME = "imu_link"
