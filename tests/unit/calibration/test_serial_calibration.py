@@ -181,3 +181,16 @@ def test_the_rod_linkage_report_keeps_its_keys():
                       rms_residual=1.0, iterations=1)
     out = report(calibration_from(model, est, temperature_c=25.0, method=es.METHOD))
     assert set(out["estimate"]) == {"imu_level_offset_deg", "knee_gain", "knee_offset_deg"}
+
+
+def test_without_casadi_the_robot_fits_the_same(model, monkeypatch):
+    """On the robot (no CasADi) the fit runs on central differences of the same float path and
+    lands where the CasADi fit does."""
+    th = drawn_truth(model, 8)
+    meas = synthetic(model, th, math.radians(0.01), 8)
+    with_ca = es.estimate(model, meas, stop_point_noise=False)
+    monkeypatch.setitem(__import__("sys").modules, "casadi", None)  # import casadi now raises
+    without = es.estimate(model, meas, stop_point_noise=False)
+    rep = es.reported(model)
+    np.testing.assert_allclose(without.theta[rep], with_ca.theta[rep], atol=0.05 * with_ca.sigma[rep].min())
+    np.testing.assert_allclose(without.sigma[rep], with_ca.sigma[rep], rtol=1e-3)
