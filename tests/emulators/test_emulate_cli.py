@@ -144,6 +144,12 @@ def test_runs_without_casadi_matplotlib_or_mujoco():
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
     assert lines[0].startswith("/dev/") and lines[-1] == "exit 0"
+    serial = BLOCKED_RUN.replace("models/paper_hexapod.toml", "models/freenove_big_hexapod.toml")
+    assert serial != BLOCKED_RUN
+    r = subprocess.run([sys.executable, "-c", serial], capture_output=True, text=True, cwd=ROOT,
+                       timeout=60)
+    assert r.returncode == 0 and r.stdout.splitlines()[-1] == "exit 0", r.stderr
+    assert "# emulated Mini Maestro 24" in r.stderr
     help_run = BLOCKED_RUN.replace('["emulate", "maestro", "--model", "models/paper_hexapod.toml"]',
                                    '["emulate", "maestro", "--help"]')
     assert help_run != BLOCKED_RUN
