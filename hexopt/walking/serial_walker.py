@@ -15,8 +15,8 @@ tick's cost, Get Errors, the log's gait columns, the figures)::
                   speed): SerialGaitError or WalkPlanError, nothing has moved
     2. level      the session's leg-kind moves (hexopt.loop.leg_moves.SerialMoves): still
                   measurements, the 3-DOF leveller's decisions, the body's path with the feet
-                  where they stand, until the --tolerance band                 event "level";
-                  then step 1 again from the levelled pose: the plan walked    event "walk"
+                  where they stand, until the --tolerance band; then step 1 again from the
+                  levelled pose: the plan walked                                event "walk"
     3. place      each leg in turn swings from where it stands to its foot at the plan's
                   first tick, the five others' stability margin checked first  event "place"
     4. walk       one tick per TICK_SAMPLES IMU samples: the trim turns the plan's feet about
@@ -183,6 +183,8 @@ class SerialWalkJob:
         self.stride_m, self.step_height_m = stride_m, step_height_m
         self.shell = WalkShell(session, walk, sleep_meter)
         self.plan = self.choice = self.leveller = None
+        #: The leveller's word on the level start (the ``walk`` event's first part).
+        self.levelled = ""
         self._standing = np.ones(len(session.model.leg_names), bool)
 
     @property
@@ -241,7 +243,7 @@ class SerialWalkJob:
             ses.last_up = m.up_body
             decision = ses.moves.decide(self.leveller, m.est.up_body)
             if decision.action == DONE:
-                ses.recorder.event("level", decision.reason)
+                self.levelled = decision.reason
                 return
             if decision.action == GIVE_UP:
                 raise WalkPlanError(f"the body is not levelled before walking (the walk does not start): "
@@ -272,7 +274,7 @@ class SerialWalkJob:
         if not announce:
             return
         self.session.recorder.event(
-            "walk", f"heading {s.heading_deg:.1f} deg, {self.walk.distance_m:g} m at {100 * g.speed_m_s:.2f} cm/s: "
+            "walk", f"levelled {self.levelled}; heading {s.heading_deg:.1f} deg, {self.walk.distance_m:g} m at {100 * g.speed_m_s:.2f} cm/s: "
                     f"{g.pattern.name} gait ({groups}), stride {s.stride_mm:.1f} mm every {g.period_s:.2f} s "
                     f"({g.ticks_per_slot} ticks a slot), body {s.body_height_mm:.1f} mm over the ground "
                     f"({math.degrees(grnd.inclination):.1f} deg), step height {s.lift_mm:.1f} mm; largest "

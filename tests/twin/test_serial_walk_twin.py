@@ -82,6 +82,9 @@ def test_the_cli_walks_the_3dof_twin_upright_and_level(freenove_build, tmp_path,
     assert np.abs(np.diff(q, axis=0)).max() <= max_tick_step(model) + 1e-6
     assert {r["swing_leg"] for r in rows if r["gait_phase"] == "walk"} >= {"LF+LR+RM", "LM+RF+RR"}  # model order
     assert [r["event"] for r in rows][-2:] == ["done", "end"]
+    from hexopt.record import EVENTS
+
+    assert {r["event"] for r in rows} - {"sample"} <= set(EVENTS)  # every event a documented one
 
 
 def test_a_3dof_walk_refuses_the_ramp_and_a_speed_beyond_its_servos(freenove_build, tmp_path):
