@@ -295,7 +295,7 @@ def _level(args, log_path) -> _Run:
         check_robot_arguments(args, model, "hexopt level")  # --port or a PCA9685's bus
         config = _config(args)
         _check_motion(args)
-        log = RunLog(log_path, model.leg_names)
+        log = RunLog(log_path, model.leg_names, joint_names=model.joint_names)
         if args.mcap:
             log.sinks.append(_mcap_sink(args, model))
         _check_solver(model, args.method)
@@ -409,7 +409,7 @@ def _mcap_sink(args, model):
     from hexopt.record_mcap import McapSink
 
     offset = time.time() - (0.0 if args.sim else time.monotonic())
-    return McapSink(args.mcap, model.leg_names, clock_offset_s=offset,
+    return McapSink(args.mcap, model.leg_names, clock_offset_s=offset, joint_names=model.joint_names,
                     metadata={"model": model.name, "robot": "twin" if args.sim else "robot"})
 
 
