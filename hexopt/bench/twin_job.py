@@ -129,11 +129,11 @@ def calibration_path(model, build_seed: int):
     return default_build_dir(model) / f"calibration_build{int(build_seed)}.toml"
 
 
-def calibration_method(build_seed: int) -> str:
-    """The ``method`` a cached calibration of ``build_seed`` is recognised by."""
-    from hexopt.calibration.estimate import METHOD
+def calibration_method(model, build_seed: int) -> str:
+    """The ``method`` a cached calibration of ``model``'s ``build_seed`` is recognised by."""
+    from hexopt.calibration.estimate import method_of
 
-    return f"{METHOD}; {CALIBRATION_RUN}, build seed {build_seed}"
+    return f"{method_of(model)}; {CALIBRATION_RUN}, build seed {build_seed}"
 
 
 def cached_calibration(model, build_seed: int):
@@ -147,7 +147,10 @@ def cached_calibration(model, build_seed: int):
         cached = read(path, model)
     except CalibrationFileError:
         return None  # missing, stale or another model's (also when made by another method)
-    if (cached.method == calibration_method(build_seed) and cached.sag() is not None
+    from hexopt.robot.leg_kinds import SERIAL_3DOF
+
+    needs_sag = model.leg_kind != SERIAL_3DOF  # a 3-DOF calibration carries no [load]
+    if (cached.method == calibration_method(model, build_seed) and (cached.sag() is not None or not needs_sag)
             and cached.imu_tilt_sensitivity is not None and cached.accel_scale is not None):
         return path
     return None
@@ -171,7 +174,7 @@ def make_calibration(task) -> str:
     except HexoptError as exc:  # the calibration faulted or the fit failed: no calibrated rows
         return f"error: build seed {build_seed}: {exc}"
     cal = calibration_from(model, est, temperature_c=run.recording.temperature_c,
-                           method=calibration_method(build_seed), magnitudes=run.recording.magnitudes,
+                           method=calibration_method(model, build_seed), magnitudes=run.recording.magnitudes,
                            imu_self_test=run.imu_self_test)
     return cal.to_toml()
 

@@ -35,6 +35,11 @@ METHOD = ("reversal at two headings with the body on a stand, then on the feet o
           "least squares on the model's kinematics with compliant knees, the feet's height and "
           "linkage errors, the plate's tilt and the accelerometer's tilt sensitivity; the "
           "compliance's prior from the model's servos")
+#: The 3-DOF robot's :data:`METHOD` (:func:`method_of`).
+SERIAL_METHOD = ("reversal at two headings with the body on a stand, then on the feet with the body raised, "
+                 "lowered, tilted and shifted over them and each leg lifted in turn; nonlinear least squares "
+                 "on the model's serial kinematics with compliant joints, the feet's height and the femurs' "
+                 "and tibias' lengths, the plate's tilt and the accelerometer's tilt sensitivity")
 #: Position error at which an analog servo's amplifier reaches full drive, rad: its closed-loop
 #: stiffness at the shaft is the stall torque over it (the model's ``[servos] stall_torque_Nm``:
 #: 0.294 N·m for the HS-311 class, 2.7 N·m/rad; 0.755 N·m for the HS-645MG, 6.9 N·m/rad). The
@@ -96,6 +101,11 @@ def layout(model):
     from hexopt.robot.leg_kinds import SERIAL_3DOF
 
     return so if getattr(model, "leg_kind", None) == SERIAL_3DOF else ob
+
+
+def method_of(model) -> str:
+    """What the calibration of ``model``'s leg kind does (the file's ``method``)."""
+    return SERIAL_METHOD if layout(model) is so else METHOD
 
 
 def default_prior_sigma(model) -> np.ndarray:

@@ -327,12 +327,15 @@ class _SerialPoses:
     (:func:`hexopt.calibration.serial_plan.plan`), the body moved from pose to pose over feet
     that stay where they stand (:func:`hexopt.levelling.serial_path.body_path`, every step
     checked against the joint and pulse limits before anything moves), each pose approached
-    from :data:`~hexopt.calibration.serial_plan.APPROACH_M` below."""
+    from :data:`~hexopt.calibration.serial_plan.APPROACH_M` below; a lifted leg is put down
+    before the body moves and lifted once it is there, its foot straight up or down
+    (:func:`~hexopt.calibration.serial_plan.lift_path`)."""
 
     def __init__(self, cal: Calibrator):
         self.cal = cal
         self.joints = sp.stance_joints(cal.model)  # held now; the robot starts at its stance
         self.at = (np.eye(3), np.zeros(3))         # the body now, in the stance's frame
+        self.lifted = None                         # the leg in the air now, if any
 
     @staticmethod
     def plan(limits) -> list:
@@ -342,27 +345,41 @@ class _SerialPoses:
         return sp.SerialPose(sp.stance_joints(self.cal.model), np.eye(3), np.zeros(3), (0.0, 0.0))
 
     def go(self, pose, approach: bool = True) -> None:
+        from hexopt.levelling.serial_path import MAX_JOINT_STEP_RAD
+
+        if self.lifted is not None:
+            self._send(sp.lift_path(self.cal.limits, self.joints, self.lifted, -sp.LIFT_M, MAX_JOINT_STEP_RAD),
+                       arrive=False)
+            self.lifted = None
         if approach:
             self._path(pose.rotation, pose.position - [0.0, 0.0, sp.APPROACH_M], arrive=False)
-        self._path(pose.rotation, pose.position, arrive=True)
+        self._path(pose.rotation, pose.position, arrive=pose.lifted is None)
+        if pose.lifted is not None:
+            self._send(sp.lift_path(self.cal.limits, self.joints, pose.lifted, sp.LIFT_M, MAX_JOINT_STEP_RAD),
+                       arrive=True)
+            self.lifted = pose.lifted
 
     def _path(self, rotation, position, arrive: bool) -> None:
         from hexopt.levelling.serial_path import body_path
 
         cal, (r0, t0) = self.cal, self.at
-        names = cal.model.legs[0].joint_names
-
-        def joints(q):
-            return {j: q[:, k] for k, j in enumerate(names)}
-
         steps = body_path(cal.limits, self.joints, r0.T @ rotation, r0.T @ (np.asarray(position) - t0),
-                          check=lambda q: cal.servo_map.check(joints=joints(q)))
+                          check=lambda q: cal.servo_map.check(joints=self._by_joint(q)))
+        self._send(steps, arrive)
+        self.at = (np.asarray(rotation, float), np.asarray(position, float))
+
+    def _by_joint(self, q) -> dict:
+        return {j: q[:, k] for k, j in enumerate(self.cal.model.legs[0].joint_names)}
+
+    def _send(self, steps, arrive: bool) -> None:
+        """Each pose (6, 3) of ``steps`` in turn, waiting for each move; after the last
+        :data:`STEP_SETTLE_S`, or with ``arrive`` the calibrator's settle time."""
+        cal = self.cal
         for k, q in enumerate(steps):
             last = k == len(steps) - 1
-            cal._move_to(cal.servo_map.targets(joints=joints(q)),
+            cal._move_to(cal.servo_map.targets(joints=self._by_joint(q)),
                          cal.settle_s if (arrive and last) else (STEP_SETTLE_S if last else 0.0))
             self.joints = q
-        self.at = (np.asarray(rotation, float), np.asarray(position, float))
 
     @staticmethod
     def measurement(pose, heading: float, reading) -> Measurement:

@@ -6,10 +6,9 @@ The rod-linkage robot's model (:mod:`hexopt.calibration.observation`) with the l
 
     actual femur, tibia  θ_a = n + o + g (θ − n)                n: the servo's neutral angle
     actual coxa          γ_a = γ                                not fitted (below)
-    feet                 p_i = foot_position(γ, α_a, β_a)       body frame, unloaded
-                         p_i,z += c_i + sin(α) δL2_i + sin(a_t) δL3_i
-                                                                c_i: the mount drilled high or
-                                                                low; δL: femur, tibia as cut
+    feet                 p_i = foot_position(γ, α_a, β_a)       body frame, unloaded, with
+                         L2 + δL2_i, L3 + δL3_i                 the femur, tibia as cut
+                         p_i,z += c_i                           c_i: the mount drilled high or low
     floor plane          as the rod-linkage model's, each foot's vertical stiffness
                          w_i = 1 / Σ_j (∂z_i/∂θ_j)²: femur and tibia servos torsion springs
                          in series, the foot sinks by load · Σ_j (∂z/∂θ_j)² / k
@@ -112,15 +111,18 @@ def actual_joints(model, joints, theta):
     return out
 
 
-def _foot(leg, i: int, q, commanded, theta):
+def _foot(leg, i: int, q, theta):
     """Leg ``i``'s tip for actual joints ``q``, with its height error and its femur and tibia
-    lengths' first-order effect at the ``commanded`` pose (floats: the levers)."""
+    as cut: the foot is linear in each length (r = L1 + L2 cos a_f + L3 cos a_t,
+    h = L2 sin a_f + L3 sin a_t), so δL times the link's unit vector is exact."""
     tip = sl.foot_position(leg, q)
-    _, femur, tibia = (float(v) for v in commanded)
-    a_t = femur - tibia - leg.links.tibia_bend
-    dz = (theta[FOOT_HEIGHT.start + i] + sym.sin(femur) * theta[LINK.start + 2 * i]
-          + sym.sin(a_t) * theta[LINK.start + 2 * i + 1])
-    return (tip[0], tip[1], tip[2] + dz)
+    yaw = leg.mount_yaw + q[0]
+    c, s = sym.cos(yaw), sym.sin(yaw)
+    dx, dy, dz = 0.0, 0.0, theta[FOOT_HEIGHT.start + i]
+    for k, a in enumerate((q[1], q[1] - q[2] - leg.links.tibia_bend)):
+        d = theta[LINK.start + 2 * i + k]
+        dx, dy, dz = dx + d * sym.cos(a) * c, dy + d * sym.cos(a) * s, dz + d * sym.sin(a)
+    return (tip[0] + dx, tip[1] + dy, tip[2] + dz)
 
 
 def foot_weight(leg, q):
@@ -141,7 +143,7 @@ def predicted_reading(model, joints, heading: float, theta, support=None):
     tips, weights = [], []
     for i, leg in enumerate(model.legs):
         if support[i]:
-            tips.append(_foot(leg, i, qa[i], joints[i], theta))
+            tips.append(_foot(leg, i, qa[i], theta))
             weights.append(foot_weight(leg, qa[i]))
     kappa = theta[COMPLIANCE]
     load = (kappa, kappa * theta[COM.start], kappa * theta[COM.start + 1])

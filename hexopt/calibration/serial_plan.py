@@ -36,6 +36,14 @@ BODY_POSES = ((0, 0, 0, 0, 0), (1, 0, 0, 0, 0), (-1, 0, 0, 0, 0), (0, 1, 0, 0, 0
               (1, 1, 0, 0, 0), (-1, -1, 0, 0, 0), (1, -1, 0, 0, 0), (-1, 1, 0, 0, 0),
               (0, 0, 0, 0, 1), (0, 0, 0, 0, -1), (0, 0, 1, 0, 0), (0, 0, -1, 0, 0),
               (0, 0, 0, 1, 0), (0, 0, 0, -1, 0))
+#: The body poses at which each leg in turn is lifted off the ground by :data:`LIFT_M` (the other
+#: five carry the body, as three do in the tripod gait): the plane then goes through the other
+#: five feet, so each foot's own height error shows by itself, at three stance heights (the
+#: femur's and the tibia's levers differ): the femurs' offsets to about 0.7° instead of 1.2°
+#: (1σ, the fit's covariance on the reference robot).
+LIFTED_POSES = ((0, 0, 0, 0, 0), (0, 0, 0, 0, 1), (0, 0, 0, 0, -1))
+#: How far a lifted foot is raised, m.
+LIFT_M = 0.03
 #: Tilt unit, rad (the rod-linkage plan's: :data:`hexopt.calibration.plan.TILT`).
 TILT = math.radians(1.5)
 #: Shift unit, m: 15 mm moves the reference robot's femur levers on the foot's height by about
@@ -56,15 +64,17 @@ class SerialPose:
     rotation: np.ndarray
     position: np.ndarray
     tilt_xy: tuple[float, float]
+    #: The leg (index) lifted :data:`LIFT_M` off the ground in this pose, None: all six stand.
+    lifted: int | None = None
 
     @property
     def support(self) -> tuple[bool, ...]:
-        return (True,) * len(self.joints)
+        return tuple(i != self.lifted for i in range(len(self.joints)))
 
     @property
     def is_level_reference(self) -> bool:
-        """A level pose (no tilt, no sideways shift): measured longer."""
-        return self.tilt_xy == (0.0, 0.0) and not np.any(self.position[:2])
+        """A level pose on six feet (no tilt, no sideways shift): measured longer."""
+        return self.lifted is None and self.tilt_xy == (0.0, 0.0) and not np.any(self.position[:2])
 
 
 def stance_joints(model) -> np.ndarray:
@@ -88,10 +98,45 @@ def body_pose(tx: float, ty: float, dx: float, dy: float, dz: float,
     return rotation, np.array([dx, dy, dz], float) * shift_m
 
 
-def plan(model, *, poses=BODY_POSES, tilt_rad: float = TILT, shift_m: float = SHIFT_M) -> list[SerialPose]:
-    """The poses of one heading (:data:`BODY_POSES`) over the stance's feet. A pose some joint
-    of ``model`` cannot take (its limits, or the pulse limits of ``model``'s servo tables,
-    which the procedure may have shrunk by a PCA9685 clock's tolerance) is left out."""
+def lifted(model, joints, leg: int, height: float) -> np.ndarray:
+    """``joints`` (6, 3) rad with leg ``leg``'s foot raised by ``height`` m along body z
+    (UnreachableError naming the leg and joint)."""
+    out = np.array(joints, float)
+    name = model.leg_names[leg]
+    foot = feet_of(model, out)[leg] + [0.0, 0.0, height]
+    out[leg] = sl.leg_angles(model.leg(name), foot)
+    return out
+
+
+def lift_path(model, joints, leg: int, height: float, max_joint_step: float) -> list:
+    """The poses (6, 3) rad that raise (``height`` > 0) or lower leg ``leg``'s foot straight
+    along body z by ``height`` m, no joint moving more than ``max_joint_step`` rad between two,
+    the last at the full height; the other legs as in ``joints``."""
+    end = lifted(model, joints, leg, height)
+    n = max(1, int(np.ceil(np.abs(end - np.asarray(joints, float)).max() / max_joint_step)))
+    return [lifted(model, joints, leg, height * k / n) for k in range(1, n + 1)]
+
+
+def plan(model, *, poses=BODY_POSES, lifted_poses=LIFTED_POSES, tilt_rad: float = TILT,
+         shift_m: float = SHIFT_M) -> list[SerialPose]:
+    """The poses of one heading over the stance's feet: :data:`BODY_POSES` on six feet, then
+    each leg lifted in turn at each of :data:`LIFTED_POSES`. A pose some joint of ``model``
+    cannot take (its limits, or the pulse limits of ``model``'s servo tables, which the
+    procedure may have shrunk by a PCA9685 clock's tolerance) is left out."""
+    out = _six_feet(model, poses, tilt_rad, shift_m)
+    for pose in _six_feet(model, lifted_poses, tilt_rad, shift_m):
+        for leg in range(len(model.legs)):
+            try:
+                q = lifted(model, pose.joints, leg, LIFT_M)
+            except UnreachableError:
+                continue
+            if within_limits(model, q):
+                out.append(SerialPose(q, pose.rotation, pose.position, pose.tilt_xy, lifted=leg))
+    return out
+
+
+def _six_feet(model, poses, tilt_rad: float, shift_m: float) -> list[SerialPose]:
+    """The body poses ``poses`` on all six feet, those ``model`` can take."""
     feet = feet_of(model, stance_joints(model))
     out = []
     for tx, ty, dx, dy, dz in poses:

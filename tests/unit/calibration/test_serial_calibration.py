@@ -26,8 +26,7 @@ def model():
 
 def independent_feet(model, joints, theta):
     """The feet (6, 3), body frame, of the robot ``theta`` describes, built from the module
-    docstring's formulas with exact link lengths (the model uses their first-order effect),
-    and each foot's vertical stiffness 1 / ((∂z/∂α)² + (∂z/∂β)²) by the drawn links."""
+    docstring's formulas, and each foot's vertical stiffness 1 / ((∂z/∂α)² + (∂z/∂β)²) by the drawn links."""
     out, weights = [], []
     for i, leg in enumerate(model.legs):
         coxa, femur, tibia = joints[i]
@@ -49,13 +48,14 @@ def independent_feet(model, joints, theta):
     return np.array(out), np.array(weights)
 
 
-def independent_reading(model, joints, heading, theta):
+def independent_reading(model, joints, heading, theta, support=(True,) * 6):
     """Rigid feet (κ = 0), no tilt sensitivity: the plane by NumPy's weighted least squares
     (each foot a spring of its stiffness), the body's z turned onto its normal by the smallest
     rotation (Rodrigues), the floor's up through the heading, the paper's roll and pitch plus
     the level reference."""
     tips, w = independent_feet(model, joints, theta)
-    A = np.c_[tips[:, 0], tips[:, 1], np.ones(6)] * np.sqrt(w)[:, None]
+    tips, w = tips[list(support)], w[list(support)]  # the plane through the feet that stand
+    A = np.c_[tips[:, 0], tips[:, 1], np.ones(len(tips))] * np.sqrt(w)[:, None]
     a, b, _ = np.linalg.lstsq(A, tips[:, 2] * np.sqrt(w), rcond=None)[0]
     n = np.array([-a, -b, 1.0]) / math.hypot(a, b, 1.0)
     sx, sy = theta[so.SLOPE]
@@ -80,12 +80,18 @@ def drawn_truth(model, seed, scale=1.0):
 
 
 def test_every_pose_keeps_the_feet_where_the_stance_puts_them_inside_the_limits(model):
+    """Every standing foot where the stance put it; a lifted one :data:`LIFT_M` straight above."""
     poses = sp.plan(model)
-    assert len(poses) == len(sp.BODY_POSES)  # the reference robot reaches every one
+    # the reference robot reaches every one
+    assert len(poses) == len(sp.BODY_POSES) + len(sp.LIFTED_POSES) * len(model.legs)
     stance_feet = feet_of(model, sp.stance_joints(model))
     for pose in poses:
         world = feet_of(model, pose.joints) @ pose.rotation.T + pose.position  # body -> stance frame
-        np.testing.assert_allclose(world, stance_feet, atol=1e-9)
+        want = stance_feet.copy()
+        if pose.lifted is not None:
+            want[pose.lifted] += pose.rotation @ [0.0, 0.0, sp.LIFT_M]  # up along body z
+            assert pose.support == tuple(i != pose.lifted for i in range(6))
+        np.testing.assert_allclose(world, want, atol=1e-9)
         for i, leg in enumerate(model.legs):
             for k, joint in enumerate(leg.joint_names):
                 lo, hi = leg.limits(joint)
@@ -93,21 +99,27 @@ def test_every_pose_keeps_the_feet_where_the_stance_puts_them_inside_the_limits(
     assert sum(p.is_level_reference for p in poses) == 3  # stance height, above and below
 
 
+def test_a_lift_goes_straight_up_in_small_steps(model):
+    q0 = sp.stance_joints(model)
+    steps = sp.lift_path(model, q0, 2, sp.LIFT_M, math.radians(1.0))
+    assert len(steps) > 1 and np.abs(np.diff(np.concatenate([[q0], steps]), axis=0)).max() <= math.radians(1.0) + 1e-12
+    for q in steps:
+        f = feet_of(model, q)
+        np.testing.assert_allclose(np.delete(f, 2, axis=0), np.delete(feet_of(model, q0), 2, axis=0), atol=1e-12)
+        np.testing.assert_allclose(f[2, :2], feet_of(model, q0)[2, :2], atol=1e-9)  # straight up
+    assert feet_of(model, steps[-1])[2, 2] - feet_of(model, q0)[2, 2] == pytest.approx(sp.LIFT_M)
+
+
 @pytest.mark.parametrize("seed", [1, 2, 3])
-@pytest.mark.parametrize("links", [False, True])
-def test_the_measurement_model_matches_an_independent_construction(model, seed, links):
-    """Exact without the links' length errors; with them (their prior's size, ~0.3 mm), within
-    what their first-order entry in the model leaves: 5e-5 rad (0.003°), a tenth of the IMU's
-    noise over a pose."""
+def test_the_measurement_model_matches_an_independent_construction(model, seed):
     th = drawn_truth(model, seed)
     th[so.IMU_SCALE] = 0.0
-    if not links:
-        th[so.LINK] = 0.0
-    for pose in sp.plan(model)[:6]:
+    poses = sp.plan(model)
+    for pose in poses[:6] + poses[-3:]:  # on six feet, and one leg lifted
         for heading in (0.0, math.pi):
-            got = so.predicted_reading(model, pose.joints, heading, list(th))
-            want = independent_reading(model, pose.joints, heading, th)
-            np.testing.assert_allclose(got, want, atol=5e-5 if links else 1e-12)
+            got = so.predicted_reading(model, pose.joints, heading, list(th), pose.support)
+            want = independent_reading(model, pose.joints, heading, th, pose.support)
+            np.testing.assert_allclose(got, want, atol=1e-12)
 
 
 def test_symbols_and_floats_take_one_path(model):
@@ -129,7 +141,7 @@ def synthetic(model, th, noise_rad, seed):
         out.append(es.Measurement(None, None, heading, r[0] + rng.normal(0, noise_rad), r[1] + rng.normal(0, noise_rad),
                                   noise_rad, (False,) * 6, True, joints=stand))
         for pose in sp.plan(model):
-            r = so.predicted_reading(model, pose.joints, heading, list(th))
+            r = so.predicted_reading(model, pose.joints, heading, list(th), pose.support)
             out.append(es.Measurement(None, None, heading, r[0] + rng.normal(0, noise_rad),
                                       r[1] + rng.normal(0, noise_rad), noise_rad, pose.support, joints=pose.joints))
     return out
