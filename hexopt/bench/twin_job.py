@@ -160,7 +160,7 @@ def make_calibration(task) -> str:
     """Calibrate one build seed on the twin (a sweep task: ``(model_path, build_seed)``);
     returns the calibration file's text, or ``"error: …"`` when the fit failed. Writes no file:
     the caller keeps it (:func:`calibrate_builds`), wherever the task ran."""
-    from hexopt.calibration.estimate import estimate
+    from hexopt.calibration.estimate import check_fit, estimate
     from hexopt.calibration.result import calibration_from
     from hexopt.errors import HexoptError
     from hexopt.robot.model import load_model
@@ -171,6 +171,7 @@ def make_calibration(task) -> str:
     try:
         run = calibrate_on_twin(model, seed=CALIBRATION_SEED, build_seed=build_seed)
         est = estimate(model, run.recording.measurements)
+        check_fit(model, est)
     except HexoptError as exc:  # the calibration faulted or the fit failed: no calibrated rows
         return f"error: build seed {build_seed}: {exc}"
     cal = calibration_from(model, est, temperature_c=run.recording.temperature_c,

@@ -88,6 +88,10 @@ CLOCK_PRIOR_SIGMA = PCA9685_OSCILLATOR_TOLERANCE / math.sqrt(3)
 #: these.
 REPORTED = np.r_[np.arange(ob.LEVEL.start, ob.LEVEL.stop), np.arange(ob.GAIN.start, ob.GAIN.stop),
                  np.arange(ob.OFFSET.start, ob.OFFSET.stop)]
+#: The fit's rms whitened residual above which its model does not describe the robot
+#: (:func:`check_fit`), σ. A fit that describes it lands near 1 (the reference robots as built
+#: 0.8–1.2); with 60–140 residuals an rms of 2 has a chance far below 1e-6 from noise alone.
+RESIDUAL_GATE = 2.0
 #: A direction whose posterior σ exceeds this fraction of its prior σ is "not observed".
 UNOBSERVED_RATIO = 0.5
 MAX_ITERATIONS = 200
@@ -111,6 +115,29 @@ def method_of(model) -> str:
 def default_prior_sigma(model) -> np.ndarray:
     """:data:`PRIOR_SIGMA`, or :data:`SERIAL_PRIOR_SIGMA` for a 3-DOF ``model``."""
     return SERIAL_PRIOR_SIGMA if layout(model) is so else PRIOR_SIGMA
+
+
+def check_fit(model, est: "Estimate") -> None:
+    """Refuse a fit whose rms residual exceeds :data:`RESIDUAL_GATE`: the measurements are not
+    what the model of ``model``'s robot predicts (a geometry the model file does not describe,
+    or — on PCA9685 boards — a clock so far off that the legs it turns drag their feet when the
+    body moves), so its corrections would mislead.
+
+    Raises
+    ------
+    CalibrationError
+        One line: the residual, the gate, and what to check.
+    """
+    if est.rms_residual <= RESIDUAL_GATE:
+        return
+    hint = ("check the model file against the robot (docs/calibration.md, \"When the fit does not "
+            "describe the robot\")")
+    if ob.clock_boards(model):
+        hint += ("; on PCA9685 boards a clock several % off turns every joint on its board "
+                 "(docs/calibration.md, \"3-DOF legs on PCA9685 boards\")")
+    raise CalibrationError(f"the calibration's model does not describe this robot: its fit leaves "
+                           f"{est.rms_residual:.1f} sigma rms of residual (at most {RESIDUAL_GATE:g}); "
+                           f"nothing written: {hint}")
 
 
 def reported(model) -> np.ndarray:

@@ -134,6 +134,7 @@ class Calibrator:
         self._held = None  # the knees last commanded (None: unknown, the robot's own stance)
         self.can = capabilities(maestro)
         self._held_us = None  # the pulses last sent, µs, for the host's ramp (None: not yet)
+        self._sent = {}       # the targets last sent, quarter-µs by channel
 
     @staticmethod
     def _clock_limits(model, servo):
@@ -168,6 +169,7 @@ class Calibrator:
     def _move_to(self, targets: dict, settle_s: float) -> None:
         """Send ``targets`` (quarter-µs by channel), wait for the move to end, then ``settle_s``."""
         self._send(targets)
+        self._sent.update(targets)
         if self.can.moving:  # without the flag the move ended with the host's ramp
             wait_while_moving(self.maestro, self.now, self.now() + TIMEOUT_S, lambda: self.sleep(0.01),
                               lambda: ImuError(f"calibration: servos still moving {TIMEOUT_S:g} s after a command"))
@@ -190,6 +192,15 @@ class Calibrator:
                 self.sleep(step_s)
             self.maestro.set_targets(step)
         self._held_us.update({ch: q / QUARTERS_PER_US for ch, q in targets.items()})
+
+    def commanded(self) -> dict:
+        """``{joint: (6,) rad}``: the angles, by the model's servo tables, of the pulses the
+        controller emits for the targets last sent — a PCA9685's whole counts of its host-side
+        clock (4.88 µs at 50 Hz: up to 0.24° from the pose asked for, which the measurement
+        model must not take for the robot's error), a Maestro's quarter-µs."""
+        emitted = getattr(self.maestro, "emitted_us", None)
+        pulses = {ch: (emitted(ch, q) if emitted is not None else q / QUARTERS_PER_US) for ch, q in self._sent.items()}
+        return self.servo_map.angles_from_pulses(pulses)
 
     def _configure_servos(self) -> None:
         """The controller's speed limit on every joint, as the runner sets it (none to set
@@ -317,9 +328,13 @@ class _RodLinkagePoses:
             cal._command(np.maximum(pose.knees - APPROACH, lows), pose.hips, arrive=False)
         cal._command(pose.knees, pose.hips)
 
-    @staticmethod
-    def measurement(pose, heading: float, reading) -> Measurement:
-        return Measurement(pose.knees, pose.hips, heading, *reading, pose.support)
+    def measurement(self, pose, heading: float, reading) -> Measurement:
+        """The reading with the knees and hips the controller was commanded to (the pose's, as
+        emitted: :meth:`Calibrator.commanded`; the pose's own before anything was sent)."""
+        if not self.cal._sent:
+            return Measurement(pose.knees, pose.hips, heading, *reading, pose.support)
+        q = self.cal.commanded()
+        return Measurement(q["knee"], q["hip"], heading, *reading, pose.support)
 
 
 class _SerialPoses:
@@ -339,7 +354,11 @@ class _SerialPoses:
 
     @staticmethod
     def plan(limits) -> list:
-        return sp.plan(limits)
+        """:func:`~hexopt.calibration.serial_plan.plan`; on PCA9685 boards without the lifted
+        legs (:data:`~hexopt.calibration.serial_plan.CLOCK_LIFTED_POSES`)."""
+        from hexopt.calibration.observation import clock_boards
+
+        return sp.plan(limits, lifted_poses=sp.CLOCK_LIFTED_POSES if clock_boards(limits) else sp.LIFTED_POSES)
 
     def rest_pose(self) -> sp.SerialPose:
         return sp.SerialPose(sp.stance_joints(self.cal.model), np.eye(3), np.zeros(3), (0.0, 0.0))
@@ -381,6 +400,11 @@ class _SerialPoses:
                          cal.settle_s if (arrive and last) else (STEP_SETTLE_S if last else 0.0))
             self.joints = q
 
-    @staticmethod
-    def measurement(pose, heading: float, reading) -> Measurement:
-        return Measurement(None, None, heading, *reading, pose.support, joints=pose.joints)
+    def measurement(self, pose, heading: float, reading) -> Measurement:
+        """The reading with the joints the controller was commanded to (as emitted:
+        :meth:`Calibrator.commanded`; the pose's own before anything was sent)."""
+        joints = pose.joints
+        if self.cal._sent:
+            q = self.cal.commanded()
+            joints = np.column_stack([q[j] for j in self.cal.model.legs[0].joint_names])
+        return Measurement(None, None, heading, *reading, pose.support, joints=joints)

@@ -42,6 +42,12 @@ BODY_POSES = ((0, 0, 0, 0, 0), (1, 0, 0, 0, 0), (-1, 0, 0, 0, 0), (0, 1, 0, 0, 0
 #: femur's and the tibia's levers differ): the femurs' offsets to about 0.7° instead of 1.2°
 #: (1σ, the fit's covariance on the reference robot).
 LIFTED_POSES = ((0, 0, 0, 0, 0), (0, 0, 0, 0, 1), (0, 0, 0, 0, -1))
+#: The lifted poses on a robot whose PCA9685 clocks the fit must find: none. Measured on the
+#: Freenove PCA9685 twin (docs/calibration.md, "3-DOF legs on PCA9685 boards"): with them the
+#: clocks came out up to 4 % off (build 0: 1.030 / 1.050 against 1.049 / 1.011), without them
+#: within 0.5 % — the clock turns every coxa on its board by up to 9°, the body's moves then
+#: drag the feet, and five feet carrying the body weigh that strain differently.
+CLOCK_LIFTED_POSES = ()
 #: How far a lifted foot is raised, m.
 LIFT_M = 0.03
 #: Tilt unit, rad (the rod-linkage plan's: :data:`hexopt.calibration.plan.TILT`).

@@ -56,10 +56,11 @@ def _identity_line(cal, servo_kind: str) -> str:
 
 def _fit_and_write(model, recording, args, *, truth=None, extra=None, imu_self_test=None,
                    maestro_serial_number=None) -> int:
-    from hexopt.calibration.estimate import estimate, method_of
+    from hexopt.calibration.estimate import check_fit, estimate, method_of
     from hexopt.calibration.result import calibration_from, report
 
     est = estimate(model, recording.measurements)
+    check_fit(model, est)
     cal = calibration_from(model, est, temperature_c=recording.temperature_c, method=method_of(model),
                            magnitudes=recording.magnitudes, imu_self_test=imu_self_test,
                            maestro_serial_number=maestro_serial_number)

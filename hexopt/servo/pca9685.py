@@ -424,6 +424,11 @@ class Pca9685:
             return 0
         return pwm_counts(target_q / QUARTERS_PER_US, self.count_us[board])
 
+    def emitted_us(self, channel: int, target_q: int) -> float:
+        """The pulse a quarter-µs target is emitted as on ``channel``, µs by the host's clock:
+        its whole counts × the board's count (what the calibration models as commanded)."""
+        return self.counts(channel, target_q) * self.count_us[self._board_output(channel)[0]]
+
     def set_targets(self, targets: dict) -> None:
         """Set ``{channel: target in quarter-µs}``: one write transfer per board whose
         registers change (none for a board whose outputs stay as they are).

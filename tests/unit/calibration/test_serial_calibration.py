@@ -3,6 +3,7 @@ construction, the fit on synthetic measurements, and the file it writes."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -206,3 +207,23 @@ def test_without_casadi_the_robot_fits_the_same(model, monkeypatch):
     rep = es.reported(model)
     np.testing.assert_allclose(without.theta[rep], with_ca.theta[rep], atol=0.05 * with_ca.sigma[rep].min())
     np.testing.assert_allclose(without.sigma[rep], with_ca.sigma[rep], rtol=1e-3)
+
+
+def test_a_fit_its_model_does_not_describe_writes_nothing(model, tmp_path):
+    """Readings 0.2° off what any robot of the model gives (an unmodelled error per pose, twenty
+    times the stated noise): the fit's residual is far above the gate, and the command's fit
+    step refuses in one line before writing a file; the same robot's true readings pass."""
+    from types import SimpleNamespace
+
+    from hexopt.calibration.procedure import Recording
+    from hexopt.cli.calibrate import _fit_and_write
+
+    th = drawn_truth(model, 9)
+    good = synthetic(model, th, math.radians(0.01), 9)
+    rng = np.random.default_rng(9)
+    bad = [dataclasses.replace(m, roll=m.roll + math.radians(rng.normal(0, 0.2))) for m in good]
+    assert es.estimate(model, good, stop_point_noise=False).rms_residual < es.RESIDUAL_GATE
+    args = SimpleNamespace(output=tmp_path / "cal.toml", json=None)
+    with pytest.raises(es.CalibrationError, match=r"does not describe this robot: its fit leaves \d+\.\d sigma"):
+        _fit_and_write(model, Recording(measurements=bad, temperatures_c=[25.0]), args)
+    assert not (tmp_path / "cal.toml").exists()
