@@ -389,7 +389,9 @@ DESCRIPTION = "Levelling benchmark on the twin: success, iterations and time to 
 
 def configure(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add the twin benchmark's arguments to ``p``."""
-    p.add_argument("--model", default=None, help="model file (default: models/paper_hexapod.toml)")
+    p.add_argument("--model", action="append", default=None,
+                   help="model file (default: models/paper_hexapod.toml); repeat it to run several "
+                        "models on the same build seeds and yaws in one run, side by side")
     from hexopt.bench.twin_scenarios import SCENARIOS
 
     p.add_argument("--scenario", default="levelling", choices=("levelling",) + SCENARIOS,
@@ -441,23 +443,79 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    paths = args.model or [default_model()]
+    if len(paths) > 1 and args.scenario != "levelling":
+        print(f"error: --model: one model for --scenario {args.scenario} (several only for the levelling "
+              f"sweep)", file=sys.stderr)
+        return 2
     opts = sweep_options(args)
     if args.build_seeds.strip().startswith("random:"):
         print(f"build seeds ({args.build_seeds.strip()}): {', '.join(map(str, seeds))}", file=sys.stderr)
-    model = load_model(args.model or default_model())
+    models = [load_model(p) for p in paths]
     with opts.executor() as ex:
         if args.scenario != "levelling":
-            return run_scenario(args, model, seeds[0], robots, ex, opts)
-        result = run_bench(model, n_yaws=args.yaws or 20, slope_deg=7.6 if args.slope is None else args.slope,
-                           method=args.method, build_seeds=seeds, robots=robots, faults=faults,
-                           ambient_within_c=args.ambient_within, executor=ex,
-                           warn=lambda msg: print(f"  {msg}", file=sys.stderr), **opts.stream_args())
-    print(format_table(result))
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(result, f, indent=1)
-        print(f"wrote {args.json}")
+            return run_scenario(args, models[0], seeds[0], robots, ex, opts)
+        results = {}
+        for model in models:
+            stream = opts.stream_args()
+            if len(models) > 1 and stream["stream"] is not None:
+                stream["stream"] = model_stream(stream["stream"], model)
+            results[model.name] = run_bench(
+                model, n_yaws=args.yaws or 20, slope_deg=7.6 if args.slope is None else args.slope,
+                method=args.method, build_seeds=seeds, robots=robots, faults=faults,
+                ambient_within_c=args.ambient_within, executor=ex,
+                warn=lambda msg: print(f"  {msg}", file=sys.stderr), **stream)
+    _report(results, args.json)
     return 0
+
+
+def model_stream(path, model):
+    """The stream file of ``model``'s runs when several models share one ``--stream PATH``:
+    ``<stem>.<model name><suffix>`` beside it."""
+    from pathlib import Path
+
+    path = Path(path)
+    return path.with_name(f"{path.stem}.{model.name}{path.suffix}")
+
+
+def _report(results: dict, json_path) -> None:
+    """Print each model's table (and, for several, :func:`format_side_by_side`); write the JSON:
+    one model's document as it is, several as ``{"models": {name: document}}``."""
+    for name, result in results.items():
+        if len(results) > 1:
+            print(f"model {name}")
+        print(format_table(result))
+    if len(results) > 1:
+        print(format_side_by_side(results))
+    if json_path:
+        doc = next(iter(results.values())) if len(results) == 1 else {"models": results}
+        with open(json_path, "w") as f:
+            json.dump(doc, f, indent=1)
+        print(f"wrote {json_path}")
+
+
+def format_side_by_side(results: dict) -> str:
+    """One row per robot and band, one column group per model: success, iterations (median/max),
+    true tilt (median/max over the runs that succeeded) — the same build seeds and yaws."""
+    names = list(results)
+    first = results[names[0]]["robots"]
+    width = max(9, *(len(r) for r in first))
+    head = f"{'robot':>{width}} {'band':>8}" + "".join(f" | {n[:30]:>30}" for n in names)
+    lines = ["side by side (success, iterations med/max, true tilt deg med/max):", head]
+    for robot, r in first.items():
+        for band in r["bands"]:
+            cells = []
+            for n in names:
+                b = results[n]["robots"].get(robot, {}).get("bands", {}).get(band, {})
+                if b.get("success_rate") is None:
+                    cells.append(f" | {'-':>30}")
+                    continue
+                it = f"{b.get('iterations_median', '-')}/{b.get('iterations_max', '-')}"
+                tt = ("-" if b.get("true_tilt_deg_median") is None
+                      else f"{b['true_tilt_deg_median']:.3f}/{b['true_tilt_deg_max']:.3f}")
+                cells.append(f" | {b['success_rate']:>5.0%} {it:>9} {tt:>14}")
+            lines.append(f"{robot:>{width}} {'+-' + band:>8}" + "".join(cells))
+    return "\n".join(lines)
 
 
 def check_faults(names) -> tuple:

@@ -81,3 +81,24 @@ def test_unknown_fault_is_one_error_line():
     lines = p.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and "no-such-fault" in lines[0]
     assert "servo-stall" in lines[0]
+
+
+def test_two_models_side_by_side_in_one_run(tmp_path):
+    """``--model`` twice: both leg kinds on the same yaw, each its own table and document, the
+    side-by-side table with one column group per model; the stream one file per model."""
+    out, stream = tmp_path / "both.json", tmp_path / "runs.jsonl"
+    p = subprocess.run([sys.executable, "-m", "hexopt", "twin-bench", "--yaws", "1", "--robots", "drawn",
+                        "--model", "models/paper_hexapod.toml", "--model", "models/freenove_big_hexapod.toml",
+                        "--jobs", "2", "--json", str(out), "--stream", str(stream)],
+                       capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stderr
+    doc = json.loads(out.read_text())["models"]
+    assert list(doc) == ["paper_hexapod", "freenove_big_hexapod"]
+    assert doc["paper_hexapod"]["yaws_deg"] == doc["freenove_big_hexapod"]["yaws_deg"]  # like with like
+    for d in doc.values():
+        assert d["robots"]["as drawn"]["bands"]["0.3"]["success_rate"] == 1.0
+    table = p.stdout.split("side by side")[1].splitlines()
+    row = next(line for line in table if line.strip().startswith("as drawn") and "+-0.3" in line)
+    assert row.count("|") == 2 and row.count("100%") == 2
+    assert sorted(f.name for f in tmp_path.glob("runs.*.jsonl")) == ["runs.freenove_big_hexapod.jsonl",
+                                                                    "runs.paper_hexapod.jsonl"]
