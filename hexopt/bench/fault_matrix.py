@@ -19,11 +19,15 @@ its solver built first when stale) and only on the robot as drawn (:data:`CONTRO
 as built, that robot does not level the Fig. 7 slope within ±0.3° even calibrated, docs/
 pca9685.md); the observation's move commands are then the writes of the board's LEDn registers.
 
-The 3-DOF rows (:data:`LEG_KINDS`, ``--leg-kinds``) run the baseline and every Maestro fault on
-the Freenove robot (:data:`LEG_KIND_MODELS`: ``models/freenove_big_hexapod.toml``, a Mini
-Maestro 24, its compiled level phase built first when stale), as drawn only
-(:data:`SERIAL_ROBOTS`), judged as the rod-linkage rows are; the robot column says
-``3-DOF ideal``.
+The 3-DOF rows (:data:`LEG_KINDS`, ``--leg-kinds``) run on the Freenove robot
+(:data:`LEG_KIND_MODELS`, each model's compiled level phase built first when stale): the
+baseline and every Maestro fault on ``models/freenove_big_hexapod.toml`` (a Mini Maestro 24),
+the baseline and every PCA9685 fault on ``models/freenove_big_hexapod_pca9685.toml`` (two
+boards), each as drawn (uncalibrated: :func:`hexopt.sim.as_drawn_calibration.as_drawn_calibration`
+writes a rod-linkage robot's file) and as built (build seed :data:`SERIAL_BUILD_SEED`) with that
+build's calibration as the twin benchmark caches it (:func:`serial_calibration`), judged as the
+rod-linkage rows are. The robot column says ``3-DOF ideal``, ``3-DOF as-built``, and
+``3-DOF PCA9685 …`` for the PCA9685 model's rows.
 
 Bad-input rows run in a fresh interpreter too (for environment variables and files like
 ``/dev/full``); they must end as exactly one ``error:`` line naming what is wrong, exit 2, no
@@ -75,12 +79,16 @@ CONTROLLER_MODELS = {"maestro": None, "pca9685": "models/paper_hexapod_pca9685.t
 CONTROLLER_ROBOTS = {"maestro": ROBOTS, "pca9685": ("ideal",)}
 #: The leg kinds the matrix runs (``[legs] kind``), the rod-linkage robot's first.
 LEG_KINDS = ("rod-linkage-2dof", "serial-3dof")
-#: The model of a leg kind's rows (None: the default model, and the controller's above).
-LEG_KIND_MODELS = {"rod-linkage-2dof": None, "serial-3dof": "models/freenove_big_hexapod.toml"}
-#: The robots a 3-DOF row runs on: as drawn only (no 3-DOF calibration yet; uncalibrated, the
-#: robot as built ends in the IMU's band with its body ~2 deg truly off, so no "done in band"
-#: row could pass), on the 3-DOF model's Maestro (the PCA9685 twin's faults are not its).
-SERIAL_ROBOTS = ("ideal",)
+#: The model of a leg kind's rows by the twin's controller (None: :data:`CONTROLLER_MODELS`').
+LEG_KIND_MODELS = {"rod-linkage-2dof": None,
+                   "serial-3dof": {"maestro": "models/freenove_big_hexapod.toml",
+                                   "pca9685": "models/freenove_big_hexapod_pca9685.toml"}}
+#: The robots a 3-DOF row runs on, of either controller: as built only calibrated (uncalibrated,
+#: the robot as built ends in the IMU's band with its body ~2 deg truly off).
+SERIAL_ROBOTS = ROBOTS
+#: The 3-DOF robots as built: ``hexopt level``'s default build seed, which calibrates on both
+#: Freenove models (on the PCA9685 model builds 2 and 4 are refused by the fit's residual gate).
+SERIAL_BUILD_SEED = 0
 
 
 @dataclass(frozen=True)
@@ -142,11 +150,14 @@ def _as_drawn_calibration(model_path, workdir) -> Path:
     return path
 
 
-def robot_label(robot: str, args: list, leg_kind: str = LEG_KINDS[0]) -> str:
+def robot_label(robot: str, args: list, leg_kind: str = LEG_KINDS[0], controller: str = "maestro") -> str:
     """The matrix's robot column: ``ideal``, ``as-built`` (calibrated) or ``as-built,
-    uncalibrated``; a 3-DOF row's with ``3-DOF`` before it (``3-DOF ideal``)."""
+    uncalibrated``; a 3-DOF row's with ``3-DOF`` before it (``3-DOF ideal``), and ``3-DOF
+    PCA9685`` on the PCA9685 model (``3-DOF PCA9685 as-built``)."""
     label = "as-built, uncalibrated" if robot == "as-built" and "--calibration" not in args else robot
-    return label if leg_kind == LEG_KINDS[0] else f"3-DOF {label}"
+    if leg_kind == LEG_KINDS[0]:
+        return label
+    return f"3-DOF {label}" if controller == "maestro" else f"3-DOF {controller.upper()} {label}"
 
 
 def as_built_calibration(workdir) -> Path:
@@ -163,6 +174,26 @@ def as_built_calibration(workdir) -> Path:
     if code != 0 or not path.is_file():
         raise RuntimeError(f"hexopt calibrate --sim failed (exit {code}): {err.strip()}")
     return path
+
+
+def serial_calibration(model_path) -> Path:
+    """The 3-DOF robot as built's calibration (build seed :data:`SERIAL_BUILD_SEED` of
+    ``model_path``): the twin benchmark's, from its cache in build/<model>/ when valid, else
+    made now (:func:`hexopt.bench.twin_job.calibrate_builds`, ~15-35 s) and cached there.
+
+    Raises
+    ------
+    RuntimeError
+        The calibration failed (its one line in the message).
+    """
+    from hexopt.bench.twin_job import calibrate_builds
+    from hexopt.robot.model import load_model
+
+    with Executor(jobs=1, progress=False) as ex:
+        (path,) = calibrate_builds(ex, [(load_model(model_path), SERIAL_BUILD_SEED)])
+    if path.startswith("error:"):
+        raise RuntimeError(f"{model_path}: {path}")
+    return Path(path)
 
 
 # -- running ------------------------------------------------------------------------------------
@@ -198,30 +229,49 @@ def run_cli(argv: list, env: dict | None = None, timeout_s: float = TIMEOUT_S) -
     return p.returncode, p.stdout, p.stderr
 
 
-def fault_model(name: str, leg_kind: str = LEG_KINDS[0]) -> Path | None:
+def row_controllers(name: str, leg_kind: str = LEG_KINDS[0]) -> tuple:
+    """The controllers whose twin a row of ``name`` runs on for ``leg_kind``: a fault's own
+    (:attr:`hexopt.sim.faults.FaultSpec.controller`); :data:`BASELINE` on the Maestro, and on
+    3-DOF legs on each controller of :data:`LEG_KIND_MODELS` (a control row per model)."""
+    from hexopt.sim.faults import FAULTS
+
+    if name in FAULTS:
+        return (FAULTS[name].controller,)
+    return ("maestro",) if leg_kind == LEG_KINDS[0] else tuple(LEG_KIND_MODELS[leg_kind])
+
+
+def fault_model(name: str, leg_kind: str = LEG_KINDS[0], controller: str | None = None) -> Path | None:
     """The model file the row of fault ``name`` runs on for ``leg_kind`` (a 3-DOF row:
-    :data:`LEG_KIND_MODELS`; else :data:`CONTROLLER_MODELS`; None: the default model, as
-    :data:`BASELINE`'s)."""
+    :data:`LEG_KIND_MODELS`; else :data:`CONTROLLER_MODELS`; None: the default model, as the
+    rod-linkage :data:`BASELINE`'s). ``controller``: the twin's (default: the fault's, the
+    Maestro for :data:`BASELINE`)."""
     from hexopt.scenarios import default_model
     from hexopt.sim.faults import FAULTS
 
     spec = FAULTS.get(name)
-    rel = LEG_KIND_MODELS[leg_kind] or (None if spec is None else CONTROLLER_MODELS[spec.controller])
+    controller = controller or ("maestro" if spec is None else spec.controller)
+    by_kind = LEG_KIND_MODELS[leg_kind]
+    rel = by_kind[controller] if by_kind else CONTROLLER_MODELS[controller]
     return None if rel is None else Path(default_model()).parent.parent / rel
 
 
 def fault_robots(name: str, robots=ROBOTS, leg_kind: str = LEG_KINDS[0]) -> tuple:
     """Of ``robots``, those fault ``name``'s row runs on for ``leg_kind``
-    (:data:`CONTROLLER_ROBOTS`; a 3-DOF row: :data:`SERIAL_ROBOTS`, Maestro faults only)."""
+    (:data:`CONTROLLER_ROBOTS`; a 3-DOF row: :data:`SERIAL_ROBOTS`)."""
     from hexopt.sim.faults import FAULTS
 
     spec = FAULTS.get(name)
     controller = "maestro" if spec is None else spec.controller
-    if leg_kind != LEG_KINDS[0]:
-        allowed = SERIAL_ROBOTS if controller == "maestro" else ()
-    else:
-        allowed = CONTROLLER_ROBOTS[controller]
+    allowed = SERIAL_ROBOTS if leg_kind != LEG_KINDS[0] else CONTROLLER_ROBOTS[controller]
     return tuple(r for r in robots if r in allowed)
+
+
+def fault_runs(names, robots=ROBOTS, leg_kinds=LEG_KINDS) -> list:
+    """Every fault row of ``names`` (faults and :data:`BASELINE`) as ``(leg kind, controller,
+    robot, name)``: by leg kind, then robot, then name, a 3-DOF :data:`BASELINE` once per
+    controller (:func:`fault_robots`, :func:`row_controllers`)."""
+    return [(kind, c, robot, n) for kind in leg_kinds for robot in robots for n in names
+            if robot in fault_robots(n, leg_kind=kind) for c in row_controllers(n, kind)]
 
 
 def ensure_solver(model_path) -> None:
@@ -240,9 +290,10 @@ def ensure_solver(model_path) -> None:
 
 
 def run_fault_row(name: str, robot: str = "ideal", workdir=None, *, calibration=None,
-                  leg_kind: str = LEG_KINDS[0]) -> RowResult:
+                  leg_kind: str = LEG_KINDS[0], controller: str | None = None) -> RowResult:
     """Run ``hexopt level --sim [--fault NAME]`` (the default scenario) on ``robot``, of
-    ``leg_kind`` (a 3-DOF row: :data:`LEG_KIND_MODELS`' model, its solver current).
+    ``leg_kind`` (a 3-DOF row: :data:`LEG_KIND_MODELS`' model of ``controller``, default the
+    fault's, its solver current).
 
     ``name`` is a key of :data:`hexopt.sim.faults.FAULTS` or :data:`BASELINE`. Writes the log,
     summary and the twin's observation into ``workdir`` (a temporary directory if None).
@@ -254,11 +305,12 @@ def run_fault_row(name: str, robot: str = "ideal", workdir=None, *, calibration=
     from hexopt.sim.faults import OBSERVATION_ENV, Observation
 
     workdir = Path(tempfile.mkdtemp(prefix="hexopt-fault-") if workdir is None else workdir)
-    stem = f"{name}-{robot}" + ("" if leg_kind == LEG_KINDS[0] else f"-{leg_kind}")
+    stem = f"{name}-{robot}" + ("" if leg_kind == LEG_KINDS[0] else f"-{leg_kind}") + (
+        "" if controller in (None, "maestro") else f"-{controller}")
     log, summary = workdir / f"{stem}.csv", workdir / f"{stem}.json"
     observed = workdir / f"{stem}.observed.json"
     argv = ["level", "--sim", "--seed", "0", "--log", str(log), "--summary", str(summary)]
-    model = fault_model(name, leg_kind)
+    model = fault_model(name, leg_kind, controller)
     argv += ([] if model is None else ["--model", str(model)])
     if model is not None and robot == "ideal" and leg_kind == LEG_KINDS[0]:
         # a PCA9685 as drawn: its clock known, not cut by ±5 %
@@ -640,7 +692,7 @@ class MatrixRow:
 class MatrixTask:
     """One row of the matrix as a sweep's task (:func:`matrix_row`): a fault row (``kind``
     ``"fault"``: the fault ``name`` or :data:`BASELINE` on ``robot`` of ``leg_kind``, shown as
-    ``label``) or a bad-input case (``kind`` ``"bad input"``, by its ``name``). ``calibration_toml``: the
+    ``label``, on the twin of ``controller``) or a bad-input case (``kind`` ``"bad input"``, by its ``name``). ``calibration_toml``: the
     as-built robot's calibration file's text (not part of the row's identity)."""
 
     kind: str
@@ -649,6 +701,7 @@ class MatrixTask:
     label: str = "-"
     calibration_toml: str | None = field(default=None, compare=False, repr=False)
     leg_kind: str = LEG_KINDS[0]
+    controller: str = "maestro"
 
 
 def matrix_row(task: MatrixTask) -> dict:
@@ -662,7 +715,8 @@ def matrix_row(task: MatrixTask) -> dict:
             if task.calibration_toml is not None:
                 cal = Path(tmp) / "as_built_calibration.toml"
                 cal.write_text(task.calibration_toml, encoding="utf-8")
-            r = run_fault_row(task.name, task.robot, tmp, calibration=cal, leg_kind=task.leg_kind)
+            r = run_fault_row(task.name, task.robot, tmp, calibration=cal, leg_kind=task.leg_kind,
+                              controller=task.controller)
             row = MatrixRow(task.name, task.label, _expected_text(FAULTS.get(task.name)), _observed_text(r),
                             tuple(evaluate_fault_row(r)))
         return row.as_dict()
@@ -677,9 +731,10 @@ def matrix_row(task: MatrixTask) -> dict:
 def matrix_tasks(names=None, robots=ROBOTS, *, bad_inputs=True, calibration=None,
                  leg_kinds=LEG_KINDS) -> list:
     """The :class:`MatrixTask` of every row: for each of ``leg_kinds``, the baseline and every
-    fault on each robot it runs on (:func:`fault_robots`), then the bad inputs. ``names``,
-    ``calibration``: :func:`fault_matrix`'s (the calibration is made here when an as-built row
-    needs one and none is given; a PCA9685 or 3-DOF row's solver is built when stale)."""
+    fault on each robot it runs on (:func:`fault_runs`), then the bad inputs. ``names``,
+    ``calibration``: :func:`fault_matrix`'s (the rod-linkage robot's calibration is made here
+    when an as-built row needs one and none is given, a 3-DOF model's by
+    :func:`serial_calibration`; a PCA9685 or 3-DOF row's solver is built when stale)."""
     from hexopt.sim.faults import FAULTS
 
     everything = names is None
@@ -690,20 +745,20 @@ def matrix_tasks(names=None, robots=ROBOTS, *, bad_inputs=True, calibration=None
     if unknown or bad_kinds:
         raise ValueError(f"unknown matrix rows: {', '.join(unknown)}" if unknown else
                          f"unknown leg kinds: {', '.join(bad_kinds)} (known: {', '.join(LEG_KINDS)})")
-    fault_names = [n for n in names if n in FAULTS or n == BASELINE]
-    runs = [(kind, robot, n) for kind in leg_kinds for robot in robots for n in fault_names
-            if robot in fault_robots(n, leg_kind=kind)]
-    for model in {fault_model(n, kind) for kind, _, n in runs} - {None}:  # the default's: make solver
+    runs = fault_runs([n for n in names if n in FAULTS or n == BASELINE], robots, leg_kinds)
+    for model in {fault_model(n, kind, c) for kind, c, _, n in runs} - {None}:  # the default's: make solver
         ensure_solver(model)
     tasks = []
     with tempfile.TemporaryDirectory(prefix="hexopt-cal-") as cal_dir:
-        for kind, robot, n in runs:
-            if robot == "as-built" and calibration is None:
-                calibration = as_built_calibration(cal_dir)  # only rod-linkage rows run as built
-            label = robot_label(robot, robot_args(robot, calibration), kind)
-            text = (Path(calibration).read_text(encoding="utf-8")
-                    if robot == "as-built" and calibration is not None else None)
-            tasks.append(MatrixTask("fault", n, robot, label, text, leg_kind=kind))
+        texts = {}  # calibration file text by the model it is of (None: the rod-linkage robot)
+        for kind, controller, robot, n in runs:
+            model = None if kind == LEG_KINDS[0] else fault_model(n, kind, controller)
+            if robot == "as-built" and model not in texts:
+                path = (calibration or as_built_calibration(cal_dir)) if model is None else serial_calibration(model)
+                texts[model] = Path(path).read_text(encoding="utf-8")
+            text = texts.get(model) if robot == "as-built" else None
+            label = robot_label(robot, ["--calibration"] if text else [], kind, controller)
+            tasks.append(MatrixTask("fault", n, robot, label, text, leg_kind=kind, controller=controller))
     if bad_inputs:
         tasks += [MatrixTask("bad input", c.name) for c in BAD_INPUTS if c.name in names]
     return tasks
@@ -768,10 +823,12 @@ def main(argv=None) -> int:
     ap.add_argument("--no-bad-inputs", action="store_true", help="fault rows only")
     ap.add_argument("--leg-kinds", default=",".join(LEG_KINDS),
                     help="comma-separated: the leg kinds whose fault rows run (default both: the "
-                         "paper robot's rod-linkage-2dof, the Freenove robot's serial-3dof, as drawn)")
+                         "paper robot's rod-linkage-2dof, the Freenove robot's serial-3dof on its "
+                         "Maestro and on its two PCA9685 boards)")
     ap.add_argument("--calibration", metavar="TOML",
-                    help="the as-built robot's calibration (default: made by hexopt calibrate "
-                         "--sim --build-seed 0)")
+                    help="the rod-linkage as-built robot's calibration (default: made by hexopt "
+                         "calibrate --sim --build-seed 0; the 3-DOF robots': the twin benchmark's, "
+                         "cached in build/<model>/)")
     ap.add_argument("--markdown", action="store_true", help="print the table as Markdown")
     add_sweep_arguments(ap, what="rows")
     args = ap.parse_args(argv)

@@ -14,8 +14,10 @@ levels (the reset among ``maestro_errors``, ``reinits`` counted, a ``reinit`` ro
 reset), ``pca9685-unplug`` is a fault naming the board's address, the bus and "Remote I/O
 error", ``pca9685-i2c-flaky`` levels with the board's retries in ``i2c_retries``,
 ``pca9685-stuck`` is the body-response fault. The 3-DOF rows run the baseline and every
-Maestro fault on the Freenove robot as drawn (``models/freenove_big_hexapod.toml``), judged by
-the same rule. The judge itself is tested below on made-up runs, so it can fail.
+Maestro fault on the Freenove robot (``models/freenove_big_hexapod.toml``), the baseline and
+every PCA9685 fault on its two-board variant (``models/freenove_big_hexapod_pca9685.toml``),
+each as drawn and as built (build seed 0) with the twin benchmark's calibration of that build,
+judged by the same rule. The judge itself is tested below on made-up runs, so it can fail.
 """
 
 from __future__ import annotations
@@ -71,15 +73,41 @@ def test_fault_row(name, robot, tmp_path, request):
     assert not failed, _explain(r, failed)
 
 
-#: Every 3-DOF fault row: the baseline and each Maestro fault on the Freenove robot as drawn.
-SERIAL_ROWS = [name for name in [fm.BASELINE, *FAULTS] if fm.fault_robots(name, leg_kind="serial-3dof")]
+#: Every 3-DOF fault row, ``(controller, robot, name)``: the baseline and each Maestro fault on
+#: the Freenove robot, the baseline and each PCA9685 fault on its two-board variant, as drawn
+#: and as built.
+SERIAL_ROWS = [(c, robot, n) for _, c, robot, n in fm.fault_runs([fm.BASELINE, *FAULTS], leg_kinds=("serial-3dof",))]
+SERIAL_MODELS = {"maestro": "models/freenove_big_hexapod.toml", "pca9685": "models/freenove_big_hexapod_pca9685.toml"}
+
+#: 3-DOF as-built rows of a jammed joint that end "done" with the body truly in band: the other
+#: five legs level the body around the joint (its foot dragged), so neither the IMU nor the
+#: body-response check can see it. Measured at build seed 0, seed 0: servo-stall jams RR.tibia
+#: 1.6 deg short of its first step, done at 0.17 deg of true tilt, a foot slipped 20 mm;
+#: pca9685-stuck holds RF.tibia's pulse, done at 0.16 deg, 13 mm (0.5 mm without the fault).
+#: Only a probe of each joint could tell. Anything else from these rows still fails the test.
+SERIAL_AS_BUILT_UNDETECTED = {"servo-stall", "pca9685-stuck"}
+_FAULT_OUTCOME = {"exit 2", "outcome fault", "message names the part", "one error: line", "log has a fault row"}
 
 
-@pytest.mark.parametrize("name", SERIAL_ROWS)
-def test_fault_row_3dof(name, tmp_path, freenove_build):
-    r = fm.run_fault_row(name, "ideal", tmp_path, leg_kind="serial-3dof")
-    assert "models/freenove_big_hexapod.toml" in " ".join(r.argv) and "--calibration" not in r.argv
+@pytest.fixture(scope="session")
+def serial_calibrations(freenove_build, freenove_pca9685_build):
+    """Each Freenove model's calibration of build seed 0 (the twin benchmark's: cached in
+    build/<model>/, else made, ~15-35 s each)."""
+    return {c: fm.serial_calibration(fm.fault_model(fm.BASELINE, "serial-3dof", c)) for c in SERIAL_MODELS}
+
+
+@pytest.mark.parametrize("controller, robot, name", SERIAL_ROWS, ids=[f"{n}-{c}-{r}" for c, r, n in SERIAL_ROWS])
+def test_fault_row_3dof(controller, robot, name, tmp_path, request):
+    cal = request.getfixturevalue("serial_calibrations")[controller] if robot == "as-built" else None
+    request.getfixturevalue("freenove_build" if controller == "maestro" else "freenove_pca9685_build")
+    r = fm.run_fault_row(name, robot, tmp_path, calibration=cal, leg_kind="serial-3dof", controller=controller)
+    assert SERIAL_MODELS[controller] in " ".join(r.argv)
+    assert ("--calibration" in r.argv) == (robot == "as-built")
     failed = [c for c in fm.evaluate_fault_row(r) if not c.ok]
+    if (robot == "as-built" and name in SERIAL_AS_BUILT_UNDETECTED and failed
+            and {c.name for c in failed} <= _FAULT_OUTCOME and (r.summary or {}).get("outcome") == "done"
+            and r.true_tilt_deg is not None and r.true_tilt_deg <= fm.TRUE_TILT_BAND_DEG):
+        pytest.xfail(f"as built: the jammed joint levelled around, done at {r.true_tilt_deg:.2f} deg of true tilt")
     assert not failed, _explain(r, failed)
 
 
@@ -217,14 +245,19 @@ def test_a_stall_on_3dof_legs_counts_the_commands_from_the_fault_row():
     assert _failed(_fake_run("servo-stall", **stall, moves_after=(2.1,))) == {"nothing commanded after the fault"}
 
 
-def test_the_3dof_rows_run_the_freenove_robot_as_drawn_with_the_maestro_faults():
+def test_the_3dof_rows_run_each_freenove_model_as_drawn_and_as_built():
     kind = "serial-3dof"
-    assert fm.fault_robots("push", leg_kind=kind) == fm.fault_robots(fm.BASELINE, leg_kind=kind) == ("ideal",)
-    assert fm.fault_robots("pca9685-reset", leg_kind=kind) == ()
+    assert fm.fault_robots("push", leg_kind=kind) == fm.fault_robots("pca9685-reset", leg_kind=kind) == fm.ROBOTS
     assert fm.fault_model("servo-stall", kind).name == "freenove_big_hexapod.toml"
-    assert SERIAL_ROWS == [fm.BASELINE] + [n for n, spec in FAULTS.items() if spec.controller == "maestro"]
-    tasks = fm.matrix_tasks(["push", "pca9685-unplug"], fm.ROBOTS, bad_inputs=False, leg_kinds=(kind,))
-    assert [(t.name, t.robot, t.label, t.leg_kind) for t in tasks] == [("push", "ideal", "3-DOF ideal", kind)]
+    assert fm.fault_model("pca9685-stuck", kind).name == "freenove_big_hexapod_pca9685.toml"
+    assert fm.fault_model(fm.BASELINE, kind, "pca9685").name == "freenove_big_hexapod_pca9685.toml"
+    each = [("maestro", fm.BASELINE), ("pca9685", fm.BASELINE)] + [(spec.controller, n) for n, spec in FAULTS.items()]
+    assert SERIAL_ROWS == [(c, r, n) for r in fm.ROBOTS for c, n in each]
+    assert sum(c == "pca9685" for c, _, _ in SERIAL_ROWS) == 10 and len(SERIAL_ROWS) == 36
+    tasks = fm.matrix_tasks(["push", "pca9685-unplug"], ("ideal",), bad_inputs=False, leg_kinds=(kind,))
+    assert [(t.name, t.robot, t.label, t.controller) for t in tasks] == [
+        ("push", "ideal", "3-DOF ideal", "maestro"), ("pca9685-unplug", "ideal", "3-DOF PCA9685 ideal", "pca9685")]
+    assert fm.robot_label("as-built", ["--calibration", "c"], kind, "pca9685") == "3-DOF PCA9685 as-built"
     with pytest.raises(ValueError, match="unknown leg kinds: wheels"):
         fm.matrix_tasks(["push"], ("ideal",), bad_inputs=False, leg_kinds=("wheels",))
 
@@ -238,7 +271,7 @@ def test_the_pca9685_rows_run_its_model_as_drawn_and_the_others_are_unchanged():
     assert [(t.name, t.robot) for t in tasks] == [("pca9685-unplug", "ideal"), ("push", "ideal")]
     both = fm.matrix_tasks(["pca9685-unplug", "push"], ("ideal",), bad_inputs=False)
     assert [(t.name, t.label) for t in both] == [("pca9685-unplug", "ideal"), ("push", "ideal"),
-                                                 ("push", "3-DOF ideal")]
+                                                 ("pca9685-unplug", "3-DOF PCA9685 ideal"), ("push", "3-DOF ideal")]
 
 
 def test_observation_round_trips_and_refuses_other_json(tmp_path):
