@@ -692,8 +692,9 @@ class MatrixRow:
 class MatrixTask:
     """One row of the matrix as a sweep's task (:func:`matrix_row`): a fault row (``kind``
     ``"fault"``: the fault ``name`` or :data:`BASELINE` on ``robot`` of ``leg_kind``, shown as
-    ``label``, on the twin of ``controller``) or a bad-input case (``kind`` ``"bad input"``, by its ``name``). ``calibration_toml``: the
-    as-built robot's calibration file's text (not part of the row's identity)."""
+    ``label``, on the twin of ``controller``) or a bad-input case (``kind`` ``"bad input"``, by
+    its ``name``). ``calibration_toml``: the as-built robot's calibration file's text (not part
+    of the row's identity)."""
 
     kind: str
     name: str
@@ -754,7 +755,8 @@ def matrix_tasks(names=None, robots=ROBOTS, *, bad_inputs=True, calibration=None
         for kind, controller, robot, n in runs:
             model = None if kind == LEG_KINDS[0] else fault_model(n, kind, controller)
             if robot == "as-built" and model not in texts:
-                path = (calibration or as_built_calibration(cal_dir)) if model is None else serial_calibration(model)
+                path = (serial_calibration(model) if model is not None
+                        else calibration or as_built_calibration(cal_dir))
                 texts[model] = Path(path).read_text(encoding="utf-8")
             text = texts.get(model) if robot == "as-built" else None
             label = robot_label(robot, ["--calibration"] if text else [], kind, controller)

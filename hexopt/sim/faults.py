@@ -568,8 +568,8 @@ FAULTS = {f.name: f for f in (
     FaultSpec("pca9685-i2c-flaky", f"PCA9685 twin: {100 * SHARED_FLAKY_PROBABILITY:g} % of the transfers to "
               "any device on the shared bus fail (EIO or EREMOTEIO), before or after it acts",
               Pca9685Flaky, "retried", controller="pca9685"),
-    FaultSpec("pca9685-stuck", "PCA9685 twin: from the first move the rising knee's output keeps its pulse "
-              "(registers fine)", Pca9685Stuck, "fault", ("servo", "the body did not respond as commanded"),
+    FaultSpec("pca9685-stuck", "PCA9685 twin: from the first move the rising knee's (3-DOF: joint's) output "
+              "keeps its pulse (registers fine)", Pca9685Stuck, "fault", ("servo", "the body did not respond as commanded"),
               controller="pca9685", quiet=True),
 )}
 
