@@ -82,9 +82,9 @@ SERIAL_MODELS = {"maestro": "models/freenove_big_hexapod.toml", "pca9685": "mode
 #: 3-DOF as-built rows of a jammed joint that end "done" with the body truly in band: the other
 #: five legs level the body around the joint (its foot dragged), so neither the IMU nor the
 #: body-response check can see it. Measured at build seed 0, seed 0: servo-stall jams RR.tibia
-#: 1.6 deg short of its first step, done at 0.17 deg of true tilt, a foot slipped 20 mm;
-#: pca9685-stuck holds RF.tibia's pulse, done at 0.16 deg, 13 mm (0.5 mm without the fault).
-#: Only a probe of each joint could tell. Anything else from these rows still fails the test.
+#: 1.6 deg short of its first step, done at 0.17 deg of true tilt, a foot slipped 19 mm;
+#: pca9685-stuck holds RR.tibia's pulse, done at 0.16 deg, 23 mm (without a fault 0.5 and
+#: 0.4 mm). Only a probe of each joint could tell. Anything else from these rows fails the test.
 SERIAL_AS_BUILT_UNDETECTED = {"servo-stall", "pca9685-stuck"}
 _FAULT_OUTCOME = {"exit 2", "outcome fault", "message names the part", "one error: line", "log has a fault row"}
 
