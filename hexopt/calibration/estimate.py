@@ -371,20 +371,23 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=None,
     else:
         raise CalibrationError(f"calibration fit did not converge in {MAX_ITERATIONS} iterations")
     cov = np.linalg.inv(J.T @ J)
-    sigma = np.sqrt(np.diag(cov))
-    # Combinations of the reported parameters the data leave at their prior: eigenvectors of
-    # their prior-whitened posterior covariance whose σ is still a large fraction of the prior's.
+    n_meas = 2 * len(measurements)
+    rms = math.sqrt(float(r[:n_meas] @ r[:n_meas]) / n_meas)
+    return Estimate(theta=theta, sigma=np.sqrt(np.diag(cov)), covariance=cov,
+                    unobserved=_unobserved(model, cov, w), rms_residual=rms, iterations=it)
+
+
+def _unobserved(model, cov, w) -> tuple[str, ...]:
+    """Combinations of the reported parameters the data leave at their prior: eigenvectors of
+    their prior-whitened (``w`` = 1 / prior σ) posterior covariance ``cov`` whose σ is still
+    more than :data:`UNOBSERVED_RATIO` of the prior's, each as text."""
     rep = reported(model)
     white = cov[np.ix_(rep, rep)] * np.outer(w[rep], w[rep])
     vals, vecs = np.linalg.eigh(white)
-    unobserved = []
+    out = []
     for k in range(len(rep)):
         if math.sqrt(max(vals[k], 0.0)) > UNOBSERVED_RATIO:
-            v = np.zeros(theta.size)
+            v = np.zeros(len(w))
             v[rep] = vecs[:, k]
-            unobserved.append(_describe(v, layout(model).parameter_names(model)))
-    unobserved = tuple(unobserved)
-    n_meas = 2 * len(measurements)
-    rms = math.sqrt(float(r[:n_meas] @ r[:n_meas]) / n_meas)
-    return Estimate(theta=theta, sigma=sigma, covariance=cov, unobserved=unobserved,
-                    rms_residual=rms, iterations=it)
+            out.append(_describe(v, layout(model).parameter_names(model)))
+    return tuple(out)

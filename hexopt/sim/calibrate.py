@@ -59,6 +59,22 @@ def fitted_joints(model) -> tuple[str, ...]:
     return so.JOINTS if layout(model) is so else ("knee",)
 
 
+def _truth(model, build, recording) -> dict:
+    """The twin's ground truth for the report: the robot as built's (its level reference at the
+    recording's temperature, the fitted joints' gains and offsets, each board's clock), or
+    the robot as drawn's (no errors at all) for ``build`` None."""
+    if build is not None:
+        truth = build.truth(model, temperature_c=recording.temperature_c)
+        if build.board_clock_error.size:  # each PCA9685 board's oscillator / the model's
+            truth["clock_factor"] = [1.0 + float(e) for e in build.board_clock_error]
+        return truth
+    truth = {"imu_level_offset_deg": [0.0, 0.0]}
+    for joint in fitted_joints(model):
+        truth[f"{joint}_gain"] = {n: 1.0 for n in model.leg_names}
+        truth[f"{joint}_offset_deg"] = {n: 0.0 for n in model.leg_names}
+    return truth
+
+
 @dataclass(frozen=True)
 class TwinCalibrationRun:
     """What :func:`calibrate_on_twin` measured: the recording, the simulated time it took (s),
@@ -131,15 +147,7 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
                 conditions = RunConditions(ambient_c=twin.conditions.ambient_c,
                                            powered_for_s=twin.conditions.powered_for_s
                                            + twin.clock.now() + TURN_S)
-    if build is not None:
-        truth = build.truth(model, temperature_c=recording.temperature_c)
-        if build.board_clock_error.size:  # each PCA9685 board's oscillator / the model's
-            truth["clock_factor"] = [1.0 + float(e) for e in build.board_clock_error]
-    else:  # the robot as drawn: no errors at all
-        truth = {"imu_level_offset_deg": [0.0, 0.0]}
-        for joint in fitted_joints(model):
-            truth[f"{joint}_gain"] = {n: 1.0 for n in model.leg_names}
-            truth[f"{joint}_offset_deg"] = {n: 0.0 for n in model.leg_names}
+    truth = _truth(model, build, recording)
     return TwinCalibrationRun(recording=recording, sim_time_s=sim_time, truth=truth, imu_self_test=self_test,
                               maestro_serial_number=serial_number)
 
