@@ -13,14 +13,16 @@ the kind.
   solution refused below the stability margin, the ground and stability figures from its
   feet. A calibration file corrects its femurs' and tibias' servo tables and the IMU's level
   reference as the rod-linkage robot's knees' (the session's :meth:`Calibration.apply`); no
-  sag aim (the file has no ``[load]`` for these legs). Not yet for 3-DOF legs: the knee probes
-  (a give-up says so).
+  sag aim (the file has no ``[load]`` for these legs). Before "beyond reach" each leg's foot is
+  probed straight along body z, its femur by the knees' probe step
+  (:func:`hexopt.loop.probe.probe_legs`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from hexopt.loop.probe import GIVE_UP_BUDGET_S, SERIAL_GIVE_UP_BUDGET_S
 from hexopt.robot.leg_kinds import SERIAL_3DOF
 
 
@@ -31,6 +33,11 @@ class RodLinkageMoves:
     ----------
     session : Session
     """
+
+    #: What the give-up row calls the probed joints it left unprobed.
+    PROBED = "knees"
+    #: The give-up's time budget, s (:data:`hexopt.loop.probe.GIVE_UP_BUDGET_S`).
+    BUDGET_S = GIVE_UP_BUDGET_S
 
     def __init__(self, session):
         self.session = session
@@ -111,8 +118,8 @@ class RodLinkageMoves:
 class SerialMoves(RodLinkageMoves):
     """The 3-DOF robot's moves (the module doc)."""
 
-    #: Why a give-up of a 3-DOF robot probes nothing.
-    NO_PROBES = "; no joint probes before giving up: they are the rod-linkage knees' so far"
+    PROBED = "joints"
+    BUDGET_S = SERIAL_GIVE_UP_BUDGET_S
 
     @staticmethod
     def solver(model, method: str):
@@ -191,11 +198,19 @@ class SerialMoves(RodLinkageMoves):
         self.session.servo_map.check(joints={j: q[:, k] for k, j in enumerate(names)})
 
     def missing(self, before, up_before, up_after) -> np.ndarray:
-        """No per-joint evidence yet (the probes are the rod-linkage knees'): zeros."""
+        """No per-joint evidence (a foot held by a jammed joint drags the body's turn through
+        the other legs too): zeros, so the probes go by the most level pose's femur moves."""
         return np.zeros(len(self.session.model.leg_names))
 
     def probe(self, suspicion, decision, up_body) -> tuple[list, str]:
-        return [], self.NO_PROBES
+        """Probe each leg before "beyond reach" (:func:`hexopt.loop.probe.probe_legs`), those
+        whose femur the most level pose moves most first: (the femurs left unprobed, "")."""
+        from hexopt.loop.probe import probe_legs, probe_order
+
+        ses = self.session
+        k = ses.model.joint_names.index("femur")
+        order = probe_order(suspicion, np.asarray(decision.joints, float)[:, k] - ses.ledger.q[:, k])
+        return probe_legs(ses, up_body, ses.now(), order, self.BUDGET_S), ""
 
     def standing(self, up):
         """(inclination deg, yaw deg, stability margin mm) at the end, from the feet of the

@@ -11,7 +11,6 @@ import numpy as np
 from hexopt.levelling.leveller import COMMAND, DONE, GIVE_UP
 from hexopt.levelling.response import Expectation, Response, judge
 from hexopt.loop.hold_job import HoldJob
-from hexopt.loop.probe import GIVE_UP_BUDGET_S
 from hexopt.robot.tilt import tilt_angle
 
 
@@ -139,8 +138,8 @@ class LevelJob:
         s.outcome, s.message = "gave_up", decision.reason + frame.note()
         note = "" if decision.result is None else decision.result.note + probe_note
         if unprobed:
-            note += (f"; knees {', '.join(unprobed)} not probed: the give-up's "
-                     f"{GIVE_UP_BUDGET_S:g} s are spent")
+            note += (f"; {self.moves.PROBED} {', '.join(unprobed)} not probed: the give-up's "
+                     f"{self.moves.BUDGET_S:g} s are spent")
         session.recorder.event("give_up", s.message + note, roll, pitch)
         if not self.moves.has_pose(decision):
             return

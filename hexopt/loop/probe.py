@@ -17,6 +17,10 @@ when the longest probe so far would leave less than :data:`GIVE_UP_RESERVE_S` of
 give-up then says which knees went unprobed. The knees whose commands left their part of the
 body's turn missing are probed first, then those the most level pose moves most
 (:func:`probe_order`).
+
+A 3-DOF robot's legs are probed by :func:`probe_legs`: each femur down and up, judged on the
+pair (:mod:`hexopt.levelling.serial_probe` says why), the same rows and thresholds, a budget of
+:data:`SERIAL_GIVE_UP_BUDGET_S`.
 """
 
 from __future__ import annotations
@@ -53,6 +57,9 @@ PROBE_MIN_SIGMAS = 5.0
 #: Robot time a give-up may spend after the measurement that decided it, s: the probes, the
 #: most level pose and its measurement.
 GIVE_UP_BUDGET_S = 5.0
+#: :data:`GIVE_UP_BUDGET_S` of a 3-DOF robot, s: its probes measure twice a leg (down and up,
+#: :func:`probe_legs`), ~1.2 s on the as-drawn twin, so six legs and the reserve need 9 s.
+SERIAL_GIVE_UP_BUDGET_S = 9.0
 #: Of :data:`GIVE_UP_BUDGET_S`, what the most level pose and its measurement need, s (a command
 #: with its settle, ~0.8 s on the as-built twin, and a measurement far outside a band, 0.2 s).
 GIVE_UP_RESERVE_S = 1.2
@@ -162,3 +169,117 @@ def _probe_knee(session, i: int, name: str, base, hips, up0, sag) -> list:
         if size < PROBE_MIN_SIGMAS * after.stderr_rad or fraction >= PROBE_FRACTION:
             return []  # it moves the body (or the prediction is too small to judge)
     return tried
+
+
+def probe_legs(session, up_body, t_decided: float, order=None,
+               budget: float = SERIAL_GIVE_UP_BUDGET_S) -> list:
+    """:func:`probe_knees` for a 3-DOF robot: each leg's femur turned by :data:`PROBE_RAD` down
+    and then up from the pose held (:mod:`hexopt.levelling.serial_probe`: why both, and judged
+    on the pair), the previous leg returning in the first one's command; judged against
+    :data:`PROBE_FRACTION` and :data:`PROBE_MIN_SIGMAS`, within the give-up's budget as the
+    knees' probes (``budget``, s, in place of :data:`GIVE_UP_BUDGET_S`), one ``probe`` row a
+    leg; the pose held before the probes commanded again at the end (the give-up's path
+    starts from it).
+
+    Parameters
+    ----------
+    session, up_body, t_decided, order
+        As :func:`probe_knees` (``order``: leg indices).
+
+    Returns
+    -------
+    list of str
+        The femurs left unprobed when the budget ran out (``"LF.femur"``, …).
+
+    Raises
+    ------
+    BodyResponseError
+        A femur's two probes turned the body by less than :data:`PROBE_FRACTION` of the turn
+        predicted between them: the message names it (the pose is back where it started).
+    ImuError
+        The body did not come to rest for a probe's measurement.
+    """
+    names = session.model.leg_names
+    base = session.ledger.q.copy()
+    order = list(range(len(names)) if order is None else order)
+    longest = 0.0
+    try:
+        for k, i in enumerate(order):
+            t0 = session.now()
+            if t0 - t_decided + longest > budget - GIVE_UP_RESERVE_S:
+                _send_joints(session, base, "the pose before the probes")
+                return [f"{names[j]}.femur" for j in order[k:]]
+            tried = _probe_leg(session, i, base, up_body)
+            longest = max(longest, session.now() - t0)
+            if tried:
+                _send_joints(session, base, "the pose before the probes")
+                step, along, size, fraction = tried
+                raise BodyResponseError(
+                    f"the body did not respond as commanded: probing the joints before giving "
+                    f"up, {names[i]}.femur moved by {_steps(step)} turned the body by "
+                    f"{math.degrees(along):+.3f} deg between them of the {math.degrees(size):.3f} deg "
+                    f"predicted ({100 * fraction:.0f} %): a stalled or unpowered servo, a foot off "
+                    f"the ground or a leg that slipped (the robot does not stand as the model says)")
+        _send_joints(session, base, "the pose before the probes")
+    except NotStillError as exc:
+        raise ImuError(f"probing the joints: the body did not come to rest ({exc})") from None
+    return []
+
+
+def _probe_leg(session, i: int, base, up0):
+    """Probe leg ``i``'s femur down and up (the other joints at ``base``; an end outside a
+    joint's or a pulse's limits is ``base`` itself, not sent past them): None when the body
+    followed (or the prediction is too small to judge, or neither end is within the limits),
+    else (the two steps rad, turn along rad, predicted rad, fraction)."""
+    from hexopt.levelling import serial_probe as sp
+    from hexopt.servo.errors import ServoLimitError
+
+    model, meter = session.model, session.meter
+    name = model.leg_names[i]
+    down = sp.down_step(model, base, i, PROBE_RAD)
+    ends = []
+    for step in (down, -down):  # the foot down (it lifts the body's corner), then up
+        probe, moved = sp.probe_pose(model, base, i, step)
+        try:
+            session.servo_map.check(joints={j: probe[:, k] for k, j in enumerate(model.joint_names)})
+        except ServoLimitError:
+            probe, moved, step = base, np.zeros(3), 0.0
+        ends.append((step, probe, moved))
+    if all(step == 0.0 for step, _, _ in ends):
+        return None
+    measured = []
+    for step, probe, _ in ends:
+        _send_joints(session, probe, f"probe: {name}.femur by {math.degrees(step):+.1f} deg")
+        meter.settle(PROBE_SETTLE_RAD_S)
+        measured.append(meter.look(PROBE_SAMPLES, session.config.still_timeout, "probing the joints"))
+    (a, qa, ma), (b, qb, mb) = ends
+    along, size, fraction = sp.turn_along(measured[0].up_body, measured[1].up_body,
+                                          sp.predicted_up(model, base, qa, up0), sp.predicted_up(model, base, qb, up0))
+    session.recorder.event("probe", f"{name}.femur by {_steps((a, b))} (its foot {ma[2] * 1e3:+.1f} and "
+                                    f"{mb[2] * 1e3:+.1f} mm along body z): the body turned "
+                                    f"{math.degrees(along):+.3f} deg between them of the "
+                                    f"{math.degrees(size):.3f} deg predicted ({100 * fraction:.0f} %)")
+    stderr = math.hypot(measured[0].stderr_rad, measured[1].stderr_rad)
+    if size < PROBE_MIN_SIGMAS * stderr or fraction >= PROBE_FRACTION:
+        return None
+    return (a, b), along, size, fraction
+
+
+def _steps(steps) -> str:
+    """"-2.0 deg and +2.0 deg" of a probe's two femur steps, rad."""
+    return " and ".join(f"{math.degrees(s):+.1f} deg" for s in steps)
+
+
+def _send_joints(session, q, what: str) -> None:
+    """Command the joints ``q`` (6, 3) rad in one move (limits checked: ServoLimitError sends
+    nothing), wait for the servos, log it as a ``command`` row and re-sync: a probe's move is a
+    few degrees of one leg, no body path."""
+    com, ledger = session.commander, session.ledger
+    names = session.model.joint_names
+    com.send(session.servo_map.targets(joints={j: np.asarray(q)[:, k] for k, j in enumerate(names)}))
+    ledger.set_q(q)
+    com.wait_for_servos("the command")
+    if com.compensator is not None:
+        com.compensator.reset(ledger.held_us)
+    session.recorder.event("command", f"iteration {session.recorder.iteration}: {what}")
+    com.resync("after the move")

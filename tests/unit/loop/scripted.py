@@ -176,7 +176,12 @@ class SerialPlantImu(PlantImu):
     """:class:`PlantImu` of a 3-DOF robot whose feet stay where they stood: the body is the
     rigid motion (:func:`kabsch`, not the solver's own pose) that puts the feet of the joints
     the controller outputs now onto the feet of the start, and reads the start's gravity-up
-    turned by it, the turn scaled by ``gain``; ``jammed`` legs keep their start joints."""
+    turned by it, the turn scaled by ``gain``; ``jammed`` legs keep their start joints, and so
+    do the ``jammed_joints`` (``"LF.femur"``, …)."""
+
+    def __init__(self, *args, jammed_joints=(), **kwargs):
+        super().__init__(*args, **kwargs)
+        self.jammed_joints = tuple(jammed_joints)
 
     def pose(self):
         angles = self.servo_map.angles_from_pulses(self.servo.pulses_us)
@@ -185,6 +190,10 @@ class SerialPlantImu(PlantImu):
             self.start_pose = q.copy()
         for i in self.jammed:
             q[i] = self.start_pose[i]
+        for name in self.jammed_joints:
+            leg, joint = name.split(".")
+            i, k = self.model.leg_names.index(leg), self.model.joint_names.index(joint)
+            q[i, k] = self.start_pose[i, k]
         return q
 
     def up_body(self) -> np.ndarray:

@@ -91,8 +91,11 @@ def test_beyond_the_envelope_it_gives_up_holding_the_most_level_pose(freenove, t
     assert s.outcome == "gave_up" and "slope beyond reach" in s.message, s.message
     assert 0 < s.residual_tilt_deg < 35.0
     assert math.hypot(s.final_roll_deg, s.final_pitch_deg) == pytest.approx(s.residual_tilt_deg, abs=0.5)
-    give_up = next(r for r in rows if r["event"] == "give_up")
-    assert "no joint probes" in give_up["detail"]
+    probes = [r for r in rows if r["event"] == "probe"]
+    assert sorted(p["detail"].split()[0] for p in probes) == sorted(f"{n}.femur" for n in freenove.leg_names)
+    # a probe turns one femur alone (its foot 3.6 mm down and up) on purpose: the feet are kept
+    # from the return to the pose before the probes on (two sends a leg on this controller)
+    servo.sent = servo.sent[2 * len(probes):]
     assert _largest_slip(freenove, servo, servo_map, imu) <= SENT_SLIP_M
 
 
