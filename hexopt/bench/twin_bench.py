@@ -17,10 +17,11 @@ nothing here asserts. The runs are one sweep (:mod:`hexopt.sweep`: ``--jobs``, `
 ``--fault NAME`` (repeatable; the names of ``hexopt level --sim --list-faults``,
 :data:`hexopt.sim.faults.FAULTS`): every run of the sweep gets these faults on its twin, and a
 second table counts each robot's outcomes per band and over both: done, gave up, fault — the
-faults split by where the message came from: the knee probe before a give-up ("probing the
-knees", :mod:`hexopt.loop.probe`), the body-response check after a command ("the body did not
-respond as commanded", :mod:`hexopt.levelling.response`) or elsewhere — with the true tilt of
-the runs that ended done.
+faults split by where the message came from: the probe before a give-up ("probing the
+knees", on 3-DOF legs "probing the joints": :mod:`hexopt.loop.probe`), the body-response
+check after a command ("the body did not respond as commanded",
+:mod:`hexopt.levelling.response`) or elsewhere — with the true tilt of the runs that ended
+done.
 
 ``--scenario hold|step|attitude|ground``: hold mode under a tilting ground and a step,
 levelling to attitudes, and the ground estimate over slopes and yaws, against the issue's
@@ -30,8 +31,8 @@ JSON: ``slope_deg, method, yaws_deg, build_seeds, bands`` (the as-built robot's 
 band, each with its ``runs``) and ``robots`` (``{"as built": {"build_seeds",
 "bands"}, "as drawn": {"bands"}}``). With ``--fault`` also ``faults`` (the names), each
 band's and each robot's ``counts`` (:func:`count_outcomes`) and in each run ``message``,
-``fault_source``, ``probes`` (knee probes logged), ``unprobed`` (the knees a give-up left
-unprobed) and ``faults_injected`` (what each fault did).
+``fault_source``, ``probes`` (knee or femur probes logged), ``unprobed`` (the knees or
+femurs a give-up left unprobed) and ``faults_injected`` (what each fault did).
 """
 
 from __future__ import annotations
@@ -56,7 +57,8 @@ ROBOTS_DEFAULT = "drawn,built,calibrated"
 #: Every robot the benchmark knows, in table order, and their ``--robots`` names.
 ROBOT_NAMES = {"drawn": AS_DRAWN, "built": AS_BUILT, "calibrated": CALIBRATED}
 #: Where a fault's message came from (``fault_source``): the substrings that tell, in order.
-FAULT_SOURCES = (("probe", "probing the knees"), ("response check", "the body did not respond as commanded"))
+FAULT_SOURCES = (("probe", "probing the knees"), ("probe", "probing the joints"),
+                 ("response check", "the body did not respond as commanded"))
 
 
 #: ``--build-seeds random:N`` draws N distinct seeds in [0, RANDOM_SEED_RANGE) from this seed.
@@ -118,7 +120,7 @@ class _ProbeEvents:
         if event == "probe":
             self.probes += 1
         elif event == "give_up":
-            m = re.search(r"knees (.+?) not probed", detail or "")
+            m = re.search(r"(?:knees|joints) (.+?) not probed", detail or "")
             self.unprobed = m.group(1).split(", ") if m else []
 
     def close(self) -> None:

@@ -3,7 +3,7 @@ line, the real Maestro and MPU-6050 drivers, the 3-DOF twin. As drawn it levels 
 7.6 deg slope in one iteration with the body truly level within the band; as built and
 uncalibrated it reaches the band by the IMU (the true tilt is the IMU's own error, and the
 note says how to calibrate);
-beyond the envelope it reports the slope beyond reach and exits 1; in hold mode it keeps the
+beyond the envelope it probes every leg, then reports the slope beyond reach and exits 1; in hold mode it keeps the
 body level while the ground steepens; what the 3-DOF robot cannot do yet is one error line."""
 
 from __future__ import annotations
@@ -44,9 +44,24 @@ def test_as_built_uncalibrated_it_reaches_the_band_by_its_imu(tmp_path, freenove
 
 
 def test_beyond_the_envelope_it_says_so(tmp_path, freenove_build):
+    """38 deg: "beyond reach" after every leg's probe moved the body (each a foot 3 mm down,
+    its femur 2 deg: none under 30 % of its predicted turn), the pose back before the give-up's."""
+    import csv
+
     r, s = level(tmp_path, "--ideal", "--slope", "38")
     assert r.returncode == 1, r.stderr
     assert s["outcome"] == "gave_up" and "beyond reach" in s["message"]
+    with open(tmp_path / "run.csv", newline="") as f:
+        rows = [row for row in csv.DictReader(f) if row["event"] != "sample"]
+    probes = [row["detail"] for row in rows if row["event"] == "probe"]
+    assert sorted(p.split()[0] for p in probes) == sorted(f"{n}.femur" for n in
+                                                           ("LF", "LM", "LR", "RF", "RM", "RR"))
+    assert min(float(p.split("(")[-1].split("%")[0]) for p in probes) >= 30.0, probes
+    give_up = next(row for row in rows if row["event"] == "give_up")
+    assert "not probed" not in give_up["detail"]
+    events = [row["event"] for row in rows]
+    back = events.index("give_up") - 1
+    assert events[back] == "command" and "the pose before the probes" in rows[back]["detail"]
 
 
 def test_it_holds_the_body_level_on_ground_that_steepens(tmp_path, freenove_build):
