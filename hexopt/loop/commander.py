@@ -225,6 +225,10 @@ class Commander:
         names = self.ledger.model.joint_names
         steps = [{j: np.asarray(q, float)[:, k] for k, j in enumerate(names)} for q in poses]
         targets = [self.servo_map.targets(joints=step) for step in steps]  # all checked first
+        counted = self._counted_end(poses[-1], steps[-1]) if poses else None
+        if counted is not None:
+            targets[-1], detail = counted
+            note += detail
         for pose, target in zip(poses, targets):
             self.send(target)
             self.ledger.set_q(pose)
@@ -236,6 +240,23 @@ class Commander:
         self.resync("after the move")
         self.meter.settle(self.settle_rate, base_rate)
         self.recorder.event("servos_stopped")
+
+    def _counted_end(self, q, step: dict):
+        """On a controller with coarse steps (``count_size_us``: PCA9685 boards) and
+        :attr:`RunnerConfig.count_choice`: the path's last targets on the whole counts that
+        stand the body nearest the plane asked for, and the ``command`` row's words for it;
+        None elsewhere (a Maestro's quarter-µs)."""
+        size = getattr(self.servo, "count_size_us", None)
+        if size is None or not self.config.count_choice:
+            return None
+        from hexopt.levelling.count_choice import choose_pulses
+        from hexopt.levelling.serial_path import feet_of
+
+        model = self.ledger.model
+        pulses, tilt, nearest = choose_pulses(model, q, lambda x: feet_of(model, x), size)
+        detail = (f"; the end on the counts nearest the plane ({math.degrees(tilt):.4f} deg of tilt by "
+                  f"the counts, {math.degrees(nearest):.4f} deg with each joint's nearest)")
+        return self.servo_map.targets(joints=step, pulses_us=pulses), detail
 
     def send(self, targets: dict) -> None:
         """Set Target on every channel of ``targets`` (quarter-µs), and remember them; without

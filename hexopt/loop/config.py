@@ -30,6 +30,14 @@ class RunnerConfig:
     #: Approach every servo's target from the same side, backing off first when needed
     #: (:class:`hexopt.servo.deadband.DeadbandApproach`); False sends the targets as they are.
     deadband_compensation: bool = True
+    #: On a controller with coarse steps (PCA9685 boards), end a 3-DOF body's path on the whole
+    #: counts that stand the body nearest the plane asked for
+    #: (:func:`hexopt.levelling.count_choice.choose_pulses`) instead of each joint's nearest
+    #: count. Off: on servos whose dead band is about a count (the MG996R's 5 µs against 4.88 µs
+    #: at 50 Hz) it levels the tight band less often, not more (``python -m
+    #: hexopt.bench.count_bench``, docs/pca9685.md): a joint sent one count off its last pulse
+    #: does not move, so the counts chosen are not the pose the servos take.
+    count_choice: bool = False
     #: After the Maestro's moving flag ends, wait until the body is still
     #: (:data:`hexopt.loop.meter.SETTLE_RATE_RAD_S`) before measuring; False: measure at once.
     settle: bool = True

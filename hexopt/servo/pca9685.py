@@ -424,6 +424,11 @@ class Pca9685:
             return 0
         return pwm_counts(target_q / QUARTERS_PER_US, self.count_us[board])
 
+    def count_size_us(self, channel: int) -> float:
+        """One count of ``channel``'s board, µs by the host's clock (the step a pulse on it can
+        take: :func:`hexopt.levelling.count_choice.choose_pulses`)."""
+        return self.count_us[self._board_output(channel)[0]]
+
     def emitted_us(self, channel: int, target_q: int) -> float:
         """The pulse a quarter-µs target is emitted as on ``channel``, µs by the host's clock:
         its whole counts × the board's count (what the calibration models as commanded)."""

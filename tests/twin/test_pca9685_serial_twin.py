@@ -119,3 +119,21 @@ def test_the_pca9685_faults_on_the_3dof_twin(model, tmp_path, fault, code):
     else:
         assert s["outcome"] == "fault" and "did not respond as commanded" in s["message"]
         assert "stuck at" in r.stdout and ".femur" in r.stdout
+
+
+@pytest.mark.parametrize("choice", [False, True])
+def test_the_counts_for_the_plane_only_when_asked(model, tmp_path, choice):
+    """``RunnerConfig.count_choice`` (off by default: docs/pca9685.md, "Counts chosen for the
+    plane"): with it each body path ends on the counts chosen for the plane, the command row
+    saying so; without, on each joint's nearest count."""
+    import math
+
+    from hexopt.runner import RunnerConfig
+    from hexopt.sim.level_run import run_on_twin
+
+    assert RunnerConfig().count_choice is False
+    log = tmp_path / "run.csv"
+    run = run_on_twin(model, inclination=math.radians(7.6), yaw=0.7, ideal=True, log_path=str(log),
+                      config=RunnerConfig(tolerance=math.radians(0.3), count_choice=choice))
+    assert run.summary.outcome == "done"
+    assert ("the end on the counts nearest the plane" in log.read_text()) is choice
