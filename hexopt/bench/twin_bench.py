@@ -512,7 +512,7 @@ def format_side_by_side(results: dict) -> str:
                 if b.get("success_rate") is None:
                     cells.append(f" | {'-':>30}")
                     continue
-                it = f"{b.get('iterations_median', '-')}/{b.get('iterations_max', '-')}"
+                it = "/".join("-" if b.get(k) is None else f"{b[k]:g}" for k in ("iterations_median", "iterations_max"))
                 tt = ("-" if b.get("true_tilt_deg_median") is None
                       else f"{b['true_tilt_deg_median']:.3f}/{b['true_tilt_deg_max']:.3f}")
                 cells.append(f" | {b['success_rate']:>5.0%} {it:>9} {tt:>14}")
