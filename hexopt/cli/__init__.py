@@ -34,20 +34,28 @@ from hexopt.errors import EXIT_FAULT, run_command  # noqa: F401 - EXIT_FAULT: th
 
 
 def _add_plot_leg(sub) -> None:
-    p = sub.add_parser("plot-leg", help="draw the leg linkage (points A..I) and the tip path")
+    p = sub.add_parser("plot-leg", help="draw the leg linkage (points A..I) and the tip path; a "
+                                        "3-DOF leg in its plane and the legs from above")
     p.add_argument("model", help="model file (models/*.toml)")
     p.add_argument("-o", "--output", default="leg.png", help="image file to write (default: leg.png)")
-    p.add_argument("--knees", type=int, default=5, help="how many knee angles to draw (default: 5)")
+    p.add_argument("--knees", type=int, default=5,
+                   help="how many knee angles to draw (default: 5; a 3-DOF leg: femur angles)")
 
     def run(args) -> int:
-        from hexopt.robot.leg_kinds import require_rod_linkage
+        from hexopt.robot.leg_kinds import SERIAL_3DOF
         from hexopt.robot.model import load_model
-        from hexopt.plotting.leg import plot_leg, reach_report
 
         model = load_model(args.model)
-        require_rod_linkage(model, "hexopt plot-leg (it draws the rod linkage)")
-        plot_leg(model, args.output, n_knees=args.knees)
-        print(reach_report(model))
+        if model.leg_kind == SERIAL_3DOF:
+            from hexopt.plotting.serial_leg import plot_serial_legs, serial_reach_report
+
+            plot_serial_legs(model, args.output, n_poses=args.knees)
+            print(serial_reach_report(model))
+        else:
+            from hexopt.plotting.leg import plot_leg, reach_report
+
+            plot_leg(model, args.output, n_knees=args.knees)
+            print(reach_report(model))
         print(f"wrote {args.output}")
         return 0
 

@@ -34,6 +34,21 @@ def test_plot_leg(tmp_path):
     assert "stroke  55.9 mm" in r.stdout and "full extension at knee 37.0 deg" in r.stdout
 
 
+@pytest.mark.slow
+def test_plot_leg_of_a_3dof_robot(tmp_path):
+    """A 3-DOF leg in its plane and the legs from above; the reach printed from the model
+    file's numbers (femur 90 mm, tibia 110 mm: 20-200 mm from the femur joint; the stance's
+    foot 90 sin 20° - 110 sin 80° below the mount)."""
+    import math
+
+    out = tmp_path / "leg.png"
+    r = hexopt("plot-leg", "models/freenove_big_hexapod.toml", "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    assert out.read_bytes()[:4] == b"\x89PNG" and out.stat().st_size > 20_000
+    below = 110 * math.sin(math.radians(80)) - 90 * math.sin(math.radians(20))
+    assert "LF: span [  20.0,  200.0] mm" in r.stdout and f"{below:5.1f} mm below its mount" in r.stdout
+
+
 @pytest.mark.parametrize("args,match", [
     (["plot-leg", "models/nope.toml"], "cannot read model file"),
     (["envelope", "tests/conftest.py"], "not a valid TOML"),
