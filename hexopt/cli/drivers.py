@@ -139,12 +139,8 @@ def _imu_view(args, model_loader) -> _ImuView:
 def _add_ground(view: _ImuView, args, port_factory, stack: ExitStack) -> None:
     """``--ground``: the calibration, and where the legs' pose comes from (the Maestro on
     ``--port``, opened here and closed by ``stack``, or the model's stance)."""
-    from hexopt.cli.imu_ground import calibrated, maestro_pose_reader
-    from hexopt.robot.leg_kinds import SERIAL_3DOF
+    from hexopt.cli.imu_ground import calibrated, maestro_pose_reader, stance_pose
 
-    if getattr(view.model, "leg_kind", None) == SERIAL_3DOF:  # its ground is a plane of feet, not knees
-        raise HexoptError(f"hexopt imu --ground: {args.model} has serial-3dof legs, whose ground and "
-                          f"margin hexopt imu does not estimate yet (hexopt level's summary has them)")
     if args.calibration:
         view.model, view.correction, view.sag = calibrated(view.model, args.calibration)
         view.frame += f"; calibration {args.calibration}"
@@ -154,7 +150,7 @@ def _add_ground(view: _ImuView, args, port_factory, stack: ExitStack) -> None:
         view.read_pose = maestro_pose_reader(view.model, maestro)
         view.frame += f"; pose read from the Maestro on {args.port}"
     else:
-        stance = view.model.stance()
+        stance = stance_pose(view.model)
         view.read_pose = lambda: stance
         view.frame += f"; pose: the [stance] of {args.model}"
 
@@ -189,7 +185,7 @@ def _stream(args, imu, view: _ImuView, clock, out) -> None:
         sat = "  SATURATED" if any(s.saturated for s in samples) else ""
         # the slope: gravity-up averaged over the stillness window, the pose held now
         slope = "" if view.read_pose is None else ground_text(
-            view.model, *view.read_pose(), view.R @ view.correction @ acc_w.mean(axis=0), view.sag)
+            view.model, view.read_pose(), view.R @ view.correction @ acc_w.mean(axis=0), view.sag)
         print(f"{samples[-1].t_s - t0:8.2f} s  roll {math.degrees(roll):+7.2f} deg  "
               f"pitch {math.degrees(pitch):+7.2f} deg  still {still}"
               f"  |a| {np.linalg.norm(accel) / STANDARD_GRAVITY:.3f} g  "

@@ -4,8 +4,9 @@ Each line of ``hexopt imu`` gains the ground estimate (:mod:`hexopt.levelling.gr
 stability margin (:mod:`hexopt.levelling.stability`) from gravity-up — the accelerometer
 averaged over the stillness window, through the model's IMU mounting — and the pose the legs
 hold: with ``--port``, read from the Maestro (Get Position on every joint's channel, through
-the model's servo calibrations, :meth:`hexopt.servo.ServoMap.pose_from_pulses`) on every line;
-without it, the model's ``[stance]``. ``--calibration FILE`` corrects both as ``hexopt level
+the model's servo calibrations, :meth:`hexopt.servo.ServoMap.angles_from_pulses`) on every line;
+without it, the model's ``[stance]``. For 3-DOF legs the ground is the plane of the feet
+under gravity-up, the margin their support polygon's. ``--calibration FILE`` corrects both as ``hexopt level
 --calibration`` does (the knee servos, the IMU level reference); the printed roll and pitch stay
 the raw sensor's. Robot path: NumPy and pyserial only.
 """
@@ -25,8 +26,9 @@ class GroundPoseError(HexoptError):
     outside its limits): the message names the joint and the channel."""
 
 
-def maestro_pose_reader(model, maestro) -> Callable[[], tuple[np.ndarray, np.ndarray]]:
-    """A ``read() -> (knees, hips)`` (rad) that asks the Maestro for the pose on each call.
+def maestro_pose_reader(model, maestro) -> Callable[[], tuple]:
+    """A ``read() -> pose`` that asks the Maestro for the pose on each call: ``(knees, hips)``
+    (rad), or for 3-DOF legs ``(joints,)`` (6, 3) rad (:func:`ground_text` takes either).
 
     Raises (from ``read``)
     ----------------------
@@ -47,18 +49,39 @@ def maestro_pose_reader(model, maestro) -> Callable[[], tuple[np.ndarray, np.nda
             if pulses[cal.channel] <= 0:
                 raise GroundPoseError(f"{cal.name}: Maestro channel {cal.channel} sends no pulse: "
                                       f"the leg's angle is unknown (command a stance first)")
-        knees, hips = servo_map.pose_from_pulses(pulses)
-        for joint, values in (("knee", knees), ("hip", hips)):
-            for name, v in zip(model.leg_names, values):
-                lo, hi = getattr(model, f"{joint}_limits")(name)
+        angles = servo_map.angles_from_pulses(pulses)
+        for joint, values in angles.items():
+            for leg, v in zip(model.legs, values):
+                lo, hi = leg.limits(joint)
                 if not lo - READBACK_SLACK_RAD <= v <= hi + READBACK_SLACK_RAD:
-                    cal = getattr(model.leg(name), f"{joint}_servo")
                     raise GroundPoseError(
-                        f"{name}.{joint} (Maestro channel {cal.channel}) is at {math.degrees(v):.2f} deg, "
-                        f"outside its limits [{math.degrees(lo):.2f}, {math.degrees(hi):.2f}] deg")
-        return knees, hips
+                        f"{leg.name}.{joint} (Maestro channel {leg.servo(joint).channel}) is at "
+                        f"{math.degrees(v):.2f} deg, outside its limits [{math.degrees(lo):.2f}, "
+                        f"{math.degrees(hi):.2f}] deg")
+        return pose_of(model, angles)
 
     return read
+
+
+def pose_of(model, angles: dict) -> tuple:
+    """``{joint: (6,) rad}`` as :func:`ground_text`'s pose: ``(knees, hips)``, or ``(joints,)``
+    (6, 3) in each leg's joint order for 3-DOF legs."""
+    if _serial(model):
+        return (np.column_stack([angles[j] for j in model.legs[0].joint_names]),)
+    return angles["knee"], angles["hip"]
+
+
+def stance_pose(model) -> tuple:
+    """The model's ``[stance]`` as :func:`ground_text`'s pose."""
+    if _serial(model):
+        return (np.array([leg.stance for leg in model.legs], float),)
+    return model.stance()
+
+
+def _serial(model) -> bool:
+    from hexopt.robot.leg_kinds import SERIAL_3DOF
+
+    return getattr(model, "leg_kind", None) == SERIAL_3DOF
 
 
 def calibrated(model, path):
@@ -79,12 +102,16 @@ def calibrated(model, path):
     return cal.apply(model)[0], cal.imu_correction(model), cal.sag()
 
 
-def ground_text(model, knees, hips, up_body, sag=None) -> str:
+def ground_text(model, pose: tuple, up_body, sag=None) -> str:
     """`` ground 7.61 deg  yaw -57.6 deg  margin 139.0 mm`` for one line (yaw ``--`` on flat
-    ground)."""
-    from hexopt.levelling.stability import standing_figures
+    ground); ``pose`` ``(knees, hips)``, or ``(joints,)`` for 3-DOF legs (the ground from the
+    plane of their feet: :func:`hexopt.levelling.stability.serial_standing_figures`)."""
+    from hexopt.levelling.stability import serial_standing_figures, standing_figures
 
-    inc, yaw, margin = standing_figures(model, knees, hips, up_body, sag=sag)
+    if len(pose) == 1:
+        inc, yaw, margin = serial_standing_figures(model, pose[0], up_body)
+    else:
+        inc, yaw, margin = standing_figures(model, *pose, up_body, sag=sag)
     if inc is None:
         return "  ground ?"
     yaw_text = "    --" if yaw is None else f"{yaw:+6.1f}"

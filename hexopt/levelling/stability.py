@@ -252,6 +252,24 @@ def standing_figures(model: "Model", knees, hips, up, stance=None, sag=None):
     return g.inclination_deg, g.yaw_deg, m.margin_mm
 
 
+def serial_standing_figures(model: "Model", joints, up):
+    """:func:`standing_figures` for 3-DOF legs at ``joints`` (6, 3) rad: the ground from the
+    plane of the feet (:func:`hexopt.levelling.ground.ground_from_normal`), the margin of their
+    support polygon (:func:`support_margin`); all three None where ``up`` or the pose is
+    unusable (never raises)."""
+    from hexopt.levelling.ground import ground_from_normal
+    from hexopt.levelling.serial_path import feet_of
+    from hexopt.robot.tilt import fit_plane
+
+    try:
+        feet = feet_of(model, joints)
+        g = ground_from_normal(fit_plane(feet)[0], up)
+        m = support_margin(feet, model.com, up, model.leg_names)
+    except ValueError:
+        return None, None, None
+    return g.inclination_deg, g.yaw_deg, m.margin_mm
+
+
 def _convex_hull(q: np.ndarray) -> list[int]:
     """Indices of the convex hull of 2-D points ``q`` (N, 2), counter-clockwise (Andrew's
     monotone chain; exactly collinear points dropped, points within :data:`_SAME_POINT_M` of

@@ -216,20 +216,11 @@ class SerialMoves(RodLinkageMoves):
         """(inclination deg, yaw deg, stability margin mm) at the end, from the feet of the
         joints held (:func:`hexopt.levelling.ground.ground_from_normal` of their plane,
         :func:`hexopt.levelling.stability.support_margin`); None where ``up`` or the pose is
-        unusable (the summary is finished after faults too)."""
-        from hexopt.levelling.ground import ground_from_normal
-        from hexopt.levelling.serial_path import feet_of
-        from hexopt.levelling.stability import support_margin
-        from hexopt.robot.tilt import fit_plane
+        unusable (the summary is finished after faults too):
+        :func:`hexopt.levelling.stability.serial_standing_figures`."""
+        from hexopt.levelling.stability import serial_standing_figures
 
-        model = self.session.model
-        try:
-            feet = feet_of(model, self.session.ledger.q)
-            g = ground_from_normal(fit_plane(feet)[0], up)
-            m = support_margin(feet, model.com, up, model.leg_names)
-        except ValueError:
-            return None, None, None
-        return g.inclination_deg, g.yaw_deg, m.margin_mm
+        return serial_standing_figures(self.session.model, self.session.ledger.q, up)
 
 
 def leg_moves(session):

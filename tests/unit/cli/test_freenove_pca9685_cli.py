@@ -129,9 +129,11 @@ def test_imu_reads_on_the_models_bus(pi, capsys):
     assert opened == [1]
 
 
-def test_imu_ground_is_one_line_for_serial_legs(pi, capsys):
+def test_imu_ground_on_the_boards_takes_the_stance(pi, capsys):
+    """No Maestro to read the pose from: the ground from the stance's feet, each line."""
     from hexopt.cli import main
 
-    assert main(["imu", "--model", MODEL, "--count", "1", "--ground"]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith("error: hexopt imu --ground") and "serial-3dof" in err
+    assert main(["imu", "--model", MODEL, "--count", "2", "--ground"]) == 0
+    out = capsys.readouterr().out
+    assert "pose: the [stance]" in out.splitlines()[0]
+    assert all(" ground " in line and " margin " in line for line in out.splitlines()[1:])

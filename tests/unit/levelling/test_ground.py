@@ -232,6 +232,28 @@ def test_imu_ground_on_the_stance(model):
     assert _number(last, "margin") == pytest.approx(stability_margin(model, knees, hips, up).margin_mm, abs=0.5)
 
 
+def test_imu_ground_of_a_3dof_robot_from_its_feet():
+    """A 3-DOF robot in its stance on a 6° slope at yaw 40°: the ground is the plane of its
+    feet under gravity-up, the margin their support polygon's (computed here from the feet)."""
+    from hexopt.levelling.serial_path import feet_of
+    from hexopt.levelling.stability import support_margin
+    from hexopt.robot import tilt
+    from hexopt.robot.model import load_model
+
+    from conftest import ROOT
+
+    freenove = load_model(ROOT / "models" / "freenove_big_hexapod.toml")
+    feet = feet_of(freenove, np.array([leg.stance for leg in freenove.legs]))
+    up = tilt.up_on_slope(math.radians(6.0), math.radians(40.0), tilt.fit_plane(feet)[0])
+    code, out, err = _imu_ground(freenove, ["--model", "m.toml", "--ground", "--count", "3"], up)
+    assert code == 0 and err == "", err
+    last = out.splitlines()[-1]
+    assert _number(last, "ground") == pytest.approx(6.0, abs=0.05)
+    assert _number(last, "yaw") == pytest.approx(40.0, abs=1.0)
+    assert _number(last, "margin") == pytest.approx(
+        support_margin(feet, freenove.com, up, freenove.leg_names).margin_mm, abs=0.5)
+
+
 def test_imu_ground_reads_the_pose_from_the_maestro(model):
     """With --port the pose is the Maestro's (Get Position through the servo calibrations):
     a pose with the left legs retracted and the right ones extended is not the stance, and
