@@ -47,12 +47,12 @@ demo: solver $(CALIBRATION)
 	$(PY) -m hexopt level --sim --calibration $(CALIBRATION) --plot $(BUILD)/demo.png --log $(BUILD)/demo.csv --summary $(BUILD)/demo.json --mcap $(BUILD)/demo.mcap $$video
 
 test: solver
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto
 
 # The unit layer and the repository's own checks (tests/unit/, tests/docs/, markers set by
 # directory in tests/conftest.py), without the tests marked slow, on every core (pytest-xdist):
 # 36 s on the project's 2-core machine, idle (60 s on one core). `make test` runs everything
-# (the emulators, the twin, onboard, cross, notebooks and the slow tests too) on one core.
+# (the emulators, the twin, onboard, cross, notebooks and the slow tests too), on every core.
 test-fast: solver
 	$(PY) -m pytest -q -n auto -m "(unit or docs) and not slow" tests/unit tests/docs
 

@@ -16,7 +16,9 @@ tests/docs/test_test_layout.py checks that every test file lives in one of these
 from __future__ import annotations
 
 import math
+import os
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +45,13 @@ LAYERS = {
 for _helpers in (DATA / "golden", TESTS / "unit" / "loop", TESTS):
     if str(_helpers) not in sys.path:
         sys.path.insert(0, str(_helpers))
+
+
+# The robot's bus and port locks (hexopt.cli.lock) in a directory of this test session's own —
+# one per pytest-xdist worker — not the machine's /run/lock: two workers' robot-path tests on
+# the same emulated bus number, or a process another run left behind, would otherwise hold each
+# other's lock ("the robot is in use"). A test that checks the locks sets its own directory.
+os.environ["HEXOPT_LOCK_DIR"] = tempfile.mkdtemp(prefix=f"hexopt-locks-{os.environ.get('PYTEST_XDIST_WORKER', 'main')}-")
 
 
 def layer_of(path) -> str | None:

@@ -193,14 +193,17 @@ class Calibrator:
             self.maestro.set_targets(step)
         self._held_us.update({ch: q / QUARTERS_PER_US for ch, q in targets.items()})
 
-    def commanded(self) -> dict:
-        """``{joint: (6,) rad}``: the angles, by the model's servo tables, of the pulses the
-        controller emits for the targets last sent — a PCA9685's whole counts of its host-side
-        clock (4.88 µs at 50 Hz: up to 0.24° from the pose asked for, which the measurement
-        model must not take for the robot's error), a Maestro's quarter-µs."""
+    def commanded(self) -> dict | None:
+        """``{joint: (6,) rad}``: the angles, by the model's servo tables, of the pulses a
+        controller with coarse steps emits for the targets last sent — a PCA9685's whole counts
+        of its host-side clock (4.88 µs at 50 Hz: up to 0.24° from the pose asked for, which the
+        measurement model must not take for the robot's error); None on a controller without
+        (a Maestro's quarter-µs: 0.0125° at most, a twentieth of its servos' dead band, so the
+        pose asked for is the pose commanded) or before anything was sent."""
         emitted = getattr(self.maestro, "emitted_us", None)
-        pulses = {ch: (emitted(ch, q) if emitted is not None else q / QUARTERS_PER_US) for ch, q in self._sent.items()}
-        return self.servo_map.angles_from_pulses(pulses)
+        if emitted is None or not self._sent:
+            return None
+        return self.servo_map.angles_from_pulses({ch: emitted(ch, q) for ch, q in self._sent.items()})
 
     def _configure_servos(self) -> None:
         """The controller's speed limit on every joint, as the runner sets it (none to set
@@ -329,11 +332,11 @@ class _RodLinkagePoses:
         cal._command(pose.knees, pose.hips)
 
     def measurement(self, pose, heading: float, reading) -> Measurement:
-        """The reading with the knees and hips the controller was commanded to (the pose's, as
-        emitted: :meth:`Calibrator.commanded`; the pose's own before anything was sent)."""
-        if not self.cal._sent:
-            return Measurement(pose.knees, pose.hips, heading, *reading, pose.support)
+        """The reading with the knees and hips the controller was commanded to (as emitted where
+        its steps are coarse: :meth:`Calibrator.commanded`; else the pose's own)."""
         q = self.cal.commanded()
+        if q is None:
+            return Measurement(pose.knees, pose.hips, heading, *reading, pose.support)
         return Measurement(q["knee"], q["hip"], heading, *reading, pose.support)
 
 
@@ -401,10 +404,9 @@ class _SerialPoses:
             self.joints = q
 
     def measurement(self, pose, heading: float, reading) -> Measurement:
-        """The reading with the joints the controller was commanded to (as emitted:
-        :meth:`Calibrator.commanded`; the pose's own before anything was sent)."""
-        joints = pose.joints
-        if self.cal._sent:
-            q = self.cal.commanded()
+        """The reading with the joints the controller was commanded to (as emitted where its
+        steps are coarse: :meth:`Calibrator.commanded`; else the pose's own)."""
+        joints, q = pose.joints, self.cal.commanded()
+        if q is not None:
             joints = np.column_stack([q[j] for j in self.cal.model.legs[0].joint_names])
         return Measurement(None, None, heading, *reading, pose.support, joints=joints)

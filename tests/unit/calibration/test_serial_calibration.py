@@ -200,7 +200,9 @@ def test_without_casadi_the_robot_fits_the_same(model, monkeypatch):
     """On the robot (no CasADi) the fit runs on central differences of the same float path and
     lands where the CasADi fit does."""
     th = drawn_truth(model, 8)
-    meas = synthetic(model, th, math.radians(0.01), 8)
+    # the stands and the body poses on six feet (the central differences cost a fit per
+    # parameter per iteration: the whole plan takes minutes on the robot, this a few seconds)
+    meas = [m for m in synthetic(model, th, math.radians(0.01), 8) if all(m.support) or m.on_stand]
     with_ca = es.estimate(model, meas, stop_point_noise=False)
     monkeypatch.setitem(__import__("sys").modules, "casadi", None)  # import casadi now raises
     without = es.estimate(model, meas, stop_point_noise=False)
