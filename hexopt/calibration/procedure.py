@@ -8,7 +8,8 @@ average the accelerometer for :data:`STAND_MEASURE_S` (the gyro bias from its fi
 the two readings give the IMU's level reference, whatever the legs and feet are like. Then
 the feet: for each heading ``turn("floor", heading)`` (the user puts the robot on its feet on
 a flat floor, then turns it 180° on the same spot), wait until still and measure the gyro
-bias, then for each planned pose: command it
+bias, then for each planned pose: command it (the leg kind's part: a rod-linkage robot's knees
+in steps, a 3-DOF robot's body along its path over feet that stay where they stand)
 (approached from below, so gear backlash always ends on the same side), wait until the move is
 over (a Maestro's moving flag; a controller without one, a PCA9685: the end of the host's ramp,
 :mod:`hexopt.loop.commander`), wait :data:`SETTLE_S` and until the IMU says still, then average the

@@ -1,5 +1,6 @@
 """The planned calibration poses of a robot with 3-DOF serial legs: the feet where the stance
-puts them, the body moved over them — raised, lowered, tilted and shifted.
+puts them, the body moved over them — raised, lowered, tilted and shifted — and then each leg
+lifted in turn off the ground (:data:`LIFTED_POSES`).
 
 With three joints a leg keeps its foot where it stands while the body moves, so every pose of
 the plan has the six feet at the stance's places (nothing slips, and a robot without errors
@@ -10,7 +11,8 @@ height, ∂z/∂θ, which the body's height and position change from leg to leg 
 every femur's lever shortens while every tibia's lengthens; shift it and the levers of the legs
 it moves towards change the other way from those it moves away from), while the level
 reference is the same in every pose; a gain needs the joint to turn from its neutral by a
-different amount in different poses, which the tilts give. The whole plan runs at two headings
+different amount in different poses, which the tilts give; a lifted leg takes its foot out of
+the plane, which then shows the other five feet's height errors without it. The whole plan runs at two headings
 180° apart on the same spot (the reversal), which cancels the floor's slope, after the stand's
 reversal (:mod:`hexopt.calibration.procedure`).
 """
