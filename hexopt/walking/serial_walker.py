@@ -49,12 +49,11 @@ from hexopt.loop.session import Session
 from hexopt.robot import tilt
 from hexopt.robot.leg_kinds import SERIAL_3DOF
 from hexopt.robot.servo import servo_speed_rad_s
-from hexopt.runner import SessionFront
 from hexopt.walking import serial_gait as sg
 from hexopt.walking.legs import WalkPlanError
 from hexopt.walking.serial_choice import GaitChoice, check_loaded_steps, gait_statics
 from hexopt.walking.serial_plan import SerialGaitError, leg_joints, plan
-from hexopt.walking.walk_shell import TICK_SAMPLES, SleepMeter, WalkShell, trim_turn
+from hexopt.walking.walk_shell import TICK_SAMPLES, SleepMeter, WalkFront, WalkShell, trim_turn
 from hexopt.walking.walker import WalkConfig, WalkSummary
 
 #: The longest stride a 3-DOF walk takes, m: 60 mm, where the tripod's worst femur carries
@@ -383,7 +382,7 @@ class SerialWalkJob:
         self.shell.swing_leg = "+".join(names[i] for i in np.flatnonzero(~self._standing))
 
 
-class SerialWalkRunner(SessionFront):
+class SerialWalkRunner(WalkFront):
     """The front of a 3-DOF walk: a session running a :class:`SerialWalkJob`.
 
     Parameters
@@ -405,17 +404,6 @@ class SerialWalkRunner(SessionFront):
         session = Session(model, imu, maestro, servo_map, summary=WalkSummary(), config=config, **kwargs)
         super().__init__(session, SerialWalkJob(session, walk, stride_m, step_height_m, feet, sleep_meter))
 
-    @property
-    def walk_trace(self) -> list:
-        return self.job.shell.walk_trace
-
-    @property
-    def t_walk0(self):
-        return self.job.shell.t_walk0
-
-    @property
-    def t_walk1(self):
-        return self.job.shell.t_walk1
 
 
 def walk_runner(model, *args, **kwargs):

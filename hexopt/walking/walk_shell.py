@@ -33,6 +33,7 @@ import numpy as np
 
 from hexopt.errors import HexoptError
 from hexopt.robot import tilt
+from hexopt.runner import SessionFront
 from hexopt.robot.tilt import tilt_angle
 
 #: IMU samples per control tick: 2 at the driver's 100 Hz -> a 50 Hz loop.
@@ -53,6 +54,23 @@ FALL_TILT_RAD = math.radians(30.0)
 LOG_COLUMNS = ("gait_phase", "swing_leg", "odometry_m")
 #: Gait phase column values of the log.
 PHASES = ("stand", "level", "place", "walk", "end")
+
+
+class WalkFront(SessionFront):
+    """A walk's runner front (either leg kind): the session's, with the walk's trace and its
+    walking phase's start and end read from the job's shell (:class:`WalkShell`)."""
+
+    @property
+    def walk_trace(self) -> list:
+        return self.job.shell.walk_trace
+
+    @property
+    def t_walk0(self):
+        return self.job.shell.t_walk0
+
+    @property
+    def t_walk1(self):
+        return self.job.shell.t_walk1
 
 
 class SleepMeter:

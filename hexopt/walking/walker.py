@@ -74,14 +74,13 @@ from hexopt.robot.servo import STANDARD_SERVO_S_PER_60DEG, servo_speed_rad_s
 from hexopt.robot.tilt import tilt_angle
 from hexopt.loop.config import LevelSummary
 from hexopt.loop.session import Session
-from hexopt.runner import SessionFront
 from hexopt.stepping.order import MIN_HIP_MOVE_RAD
 from hexopt.stepping.step import StepConfig, Stepper, lift_checks
 from hexopt.walking import legs as wl
 from hexopt.walking.gait import WaveGait, swing_height
 from hexopt.walking.poses import GaitPoses, check_tick_steps
 from hexopt.walking.walk_shell import (FALL_TILT_RAD, LOG_COLUMNS, PHASES, TICK_SAMPLES, WALK_DLPF,  # noqa: F401
-                                       SleepMeter, WalkFault, WalkShell, trim_turn)
+                                       SleepMeter, WalkFault, WalkFront, WalkShell, trim_turn)
 
 @dataclass(frozen=True)
 class WalkConfig:
@@ -552,7 +551,7 @@ class WalkJob:
         return self.poses.pose_at(plane, t, knees)
 
 
-class WalkRunner(SessionFront):
+class WalkRunner(WalkFront):
     """The front of a walk: a session running a :class:`WalkJob`.
 
     Parameters
@@ -571,14 +570,3 @@ class WalkRunner(SessionFront):
         session = Session(model, imu, maestro, servo_map, summary=WalkSummary(), **kwargs)
         super().__init__(session, WalkJob(session, walk, step_config, feet, sleep_meter))
 
-    @property
-    def walk_trace(self) -> list:
-        return self.job.shell.walk_trace
-
-    @property
-    def t_walk0(self):
-        return self.job.shell.t_walk0
-
-    @property
-    def t_walk1(self):
-        return self.job.shell.t_walk1
