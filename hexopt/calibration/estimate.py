@@ -10,7 +10,7 @@ Gauss-Newton (Levenberg-Marquardt) on the Jacobian of the CasADi kinematics
 the robot, where CasADi is not installed — central differences on the same float path.
 
 The covariance is the inverse of JᵀJ (priors included); a combination of the reported
-parameters (:data:`REPORTED`) whose posterior σ is still more than :data:`UNOBSERVED_RATIO` of
+parameters (:func:`reported`) whose posterior σ is still more than :data:`UNOBSERVED_RATIO` of
 its prior σ is reported as not observed by the measurements, its terms in units of their
 prior σ.
 """
@@ -83,11 +83,6 @@ SERIAL_PRIOR_SIGMA = np.array([math.radians(3.0)] * 2 + [0.05] * 12 + [math.radi
 #: its internal oscillator's ±5 % (:data:`hexopt.robot.servo.PCA9685_OSCILLATOR_TOLERANCE`) as a
 #: uniform tolerance.
 CLOCK_PRIOR_SIGMA = PCA9685_OSCILLATOR_TOLERANCE / math.sqrt(3)
-#: The parameters the calibration reports (the level reference, knee gains and offsets; a
-#: PCA9685 model's clocks too, :func:`reported`): the unobserved combinations are named among
-#: these.
-REPORTED = np.r_[np.arange(ob.LEVEL.start, ob.LEVEL.stop), np.arange(ob.GAIN.start, ob.GAIN.stop),
-                 np.arange(ob.OFFSET.start, ob.OFFSET.stop)]
 #: The fit's rms whitened residual above which its model does not describe the robot
 #: (:func:`check_fit`), σ. A fit that describes it lands near 1 (the reference robots as built
 #: 0.8–1.2); with 60–140 residuals an rms of 2 has a chance far below 1e-6 from noise alone.
@@ -141,8 +136,9 @@ def check_fit(model, est: "Estimate") -> None:
 
 
 def reported(model) -> np.ndarray:
-    """The level reference, the fitted joints' gains and offsets (:data:`REPORTED` on a
-    rod-linkage robot), and each PCA9685 board's clock error of ``model``."""
+    """The parameters the calibration reports, among which the unobserved combinations are
+    named: the level reference, the fitted joints' gains and offsets, and each PCA9685 board's
+    clock error of ``model``."""
     lay = layout(model)
     base = np.r_[np.arange(lay.LEVEL.start, lay.LEVEL.stop), np.arange(lay.GAIN.start, lay.GAIN.stop),
                  np.arange(lay.OFFSET.start, lay.OFFSET.stop)]
@@ -194,23 +190,24 @@ class Estimate:
     iterations: int
 
 
-def stop_point_sigma(model) -> list[float]:
-    """1σ of each knee's stop point inside its dead band, rad: an analog servo stops anywhere
+def fitted_joints(model) -> tuple[str, ...]:
+    """The joints the calibration fits on each leg of ``model``: the knee, or a 3-DOF leg's
+    femur and tibia (:data:`hexopt.calibration.serial_observation.JOINTS`)."""
+    return so.JOINTS if layout(model) is so else ("knee",)
+
+
+def stop_point_sigma(servo) -> float:
+    """1σ of ``servo``'s stop point inside its dead band, rad: an analog servo stops anywhere
     within ± half its dead band of the command on each move (uniform: half-width / √3)."""
-    return [leg.knee_servo.deadband_us / 2 / math.sqrt(3) / leg.knee_servo.us_per_rad for leg in model.legs]
+    return servo.deadband_us / 2 / math.sqrt(3) / servo.us_per_rad
 
 
 def _stop_points(model) -> list[tuple[int, int, float]]:
-    """(offset parameter, leg, stop-point 1σ rad) of every fitted joint of ``model``: the
-    knees (:func:`stop_point_sigma`), or a 3-DOF robot's femurs and tibias."""
-    if layout(model) is ob:
-        return [(ob.OFFSET.start + i, i, s) for i, s in enumerate(stop_point_sigma(model))]
-    out = []
-    for joint in so.JOINTS:
-        for i, leg in enumerate(model.legs):
-            servo = leg.servo(joint)
-            out.append((so.offset_index(joint, i), i, servo.deadband_us / 2 / math.sqrt(3) / servo.us_per_rad))
-    return out
+    """(offset parameter, leg, stop-point 1σ rad) of every fitted joint of ``model``
+    (:func:`fitted_joints`, :func:`stop_point_sigma`)."""
+    lay = layout(model)
+    return [(lay.offset_index(joint, i), i, stop_point_sigma(leg.servo(joint)))
+            for joint in fitted_joints(model) for i, leg in enumerate(model.legs)]
 
 
 def _whitening(model, measurements, theta0, stop_points: bool = True):

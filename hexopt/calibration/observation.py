@@ -108,6 +108,17 @@ PLATE = slice(LINK.stop + 2, LINK.stop + 4)
 CLOCK = N_PARAMS
 
 
+def gain_index(joint: str, i: int) -> int:
+    """Index of leg ``i``'s knee gain (``joint`` is ``"knee"``, the one fitted joint; the 3-DOF
+    layout's function of the same name takes its femurs and tibias)."""
+    return GAIN.start + i
+
+
+def offset_index(joint: str, i: int) -> int:
+    """Index of leg ``i``'s knee offset (as :func:`gain_index`)."""
+    return OFFSET.start + i
+
+
 def clock_boards(model) -> int:
     """How many boards' clocks the fit has for ``model``: its PCA9685 boards, 0 for any other
     controller (a Maestro runs on a crystal)."""

@@ -9,7 +9,7 @@ import numpy as np
 
 from hexopt.calibration import observation as ob
 from hexopt.calibration import serial_observation as so
-from hexopt.calibration.estimate import Estimate, layout
+from hexopt.calibration.estimate import Estimate, fitted_joints, layout
 from hexopt.calibration.clock import fitted_clock
 from hexopt.calibration.file import Calibration, JointCorrection, level_up_imu
 
@@ -39,51 +39,31 @@ def calibration_from(model, est: Estimate, *, temperature_c: float, method: str,
     accelerometer's scale too (:func:`accel_scale_from`); with ``imu_self_test`` (the IMU's 4
     self-test bytes, :meth:`hexopt.imu.MPU6050.read_self_test`) and ``maestro_serial_number``
     (the Maestro's USB serial number, :meth:`hexopt.servo.Maestro.usb_serial_number`), the
-    robot's identity."""
+    robot's identity. One ``[joints.<leg>.<joint>]`` entry per fitted joint
+    (:func:`~hexopt.calibration.estimate.fitted_joints`: the knees, or a 3-DOF robot's femurs
+    and tibias — its coxas are not observable and have none)."""
     th, sg = est.theta, est.sigma
-    if layout(model) is so:
-        return _serial_calibration(model, est, temperature_c=temperature_c, method=method, magnitudes=magnitudes,
-                                   imu_self_test=imu_self_test, maestro_serial_number=maestro_serial_number)
-    legs = model.leg_names
-    level = (float(th[ob.LEVEL][0]), float(th[ob.LEVEL][1]))
-    return Calibration(
-        model_sha256=model.sha256, model_name=model.name,
-        date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), method=method,
-        temperature_c=float(temperature_c),
-        imu_level=level, accel_scale=accel_scale_from(magnitudes, level), imu_self_test=imu_self_test,
-        maestro_serial_number=maestro_serial_number,
-        imu_level_sigma=(float(sg[ob.LEVEL][0]), float(sg[ob.LEVEL][1])),
-        knee_gain={n: float(v) for n, v in zip(legs, th[ob.GAIN])},
-        knee_gain_sigma={n: float(v) for n, v in zip(legs, sg[ob.GAIN])},
-        knee_offset={n: float(v) for n, v in zip(legs, th[ob.OFFSET])},
-        knee_offset_sigma={n: float(v) for n, v in zip(legs, sg[ob.OFFSET])},
-        unobserved=est.unobserved,
-        knee_compliance=float(th[ob.COMPLIANCE]), com_xy=(float(th[ob.COM][0]), float(th[ob.COM][1])),
-        imu_tilt_sensitivity=tuple(float(v) for v in th[ob.IMU_SCALE]), **fitted_clock(model, th, sg))
-
-
-def _serial_calibration(model, est: Estimate, *, temperature_c, method, magnitudes, imu_self_test,
-                        maestro_serial_number) -> Calibration:
-    """:func:`calibration_from` for a 3-DOF robot: a ``[joints.<leg>.femur]`` and
-    ``[joints.<leg>.tibia]`` entry per leg (the coxas are not observable, so they have none);
-    no ``[load]`` (the joints' compliance is fitted, but the 3-DOF loop does not aim for sag)."""
-    th, sg = est.theta, est.sigma
-    level = (float(th[so.LEVEL][0]), float(th[so.LEVEL][1]))
+    lay = layout(model)
+    level = (float(th[lay.LEVEL][0]), float(th[lay.LEVEL][1]))
     joints = {}
     for i, leg in enumerate(model.leg_names):
-        for joint in so.JOINTS:
-            g, o = so.gain_index(joint, i), so.offset_index(joint, i)
+        for joint in fitted_joints(model):
+            g, o = lay.gain_index(joint, i), lay.offset_index(joint, i)
             joints[f"{leg}.{joint}"] = JointCorrection(gain=float(th[g]), gain_sigma=float(sg[g]),
                                                        offset=float(th[o]), offset_sigma=float(sg[o]))
+    # the knees' sag for the rod-linkage loop's aim ([load]); a 3-DOF robot's joints' compliance
+    # is fitted, but its loop does not aim for sag
+    load = {} if lay is so else {"knee_compliance": float(th[ob.COMPLIANCE]),
+                                 "com_xy": (float(th[ob.COM][0]), float(th[ob.COM][1]))}
     return Calibration(
         model_sha256=model.sha256, model_name=model.name,
         date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), method=method,
         temperature_c=float(temperature_c), imu_level=level,
         accel_scale=accel_scale_from(magnitudes, level), imu_self_test=imu_self_test,
         maestro_serial_number=maestro_serial_number,
-        imu_level_sigma=(float(sg[so.LEVEL][0]), float(sg[so.LEVEL][1])), joints=joints,
-        unobserved=est.unobserved, imu_tilt_sensitivity=tuple(float(v) for v in th[so.IMU_SCALE]),
-        **fitted_clock(model, th, sg))
+        imu_level_sigma=(float(sg[lay.LEVEL][0]), float(sg[lay.LEVEL][1])), joints=joints,
+        unobserved=est.unobserved, imu_tilt_sensitivity=tuple(float(v) for v in th[lay.IMU_SCALE]),
+        **load, **fitted_clock(model, th, sg))
 
 
 def report(cal: Calibration, *, truth: dict | None = None, extra: dict | None = None) -> dict:

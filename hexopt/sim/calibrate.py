@@ -50,15 +50,6 @@ def stance_feet(model) -> np.ndarray:
     return feet(model, *model.stance())
 
 
-def fitted_joints(model) -> tuple[str, ...]:
-    """The joints the calibration fits on each leg of ``model``: the knee, or a 3-DOF leg's
-    femur and tibia (:data:`hexopt.calibration.serial_observation.JOINTS`)."""
-    from hexopt.calibration.estimate import layout
-    from hexopt.calibration import serial_observation as so
-
-    return so.JOINTS if layout(model) is so else ("knee",)
-
-
 def _truth(model, build, recording) -> dict:
     """The twin's ground truth for the report: the robot as built's (its level reference at the
     recording's temperature, the fitted joints' gains and offsets, each board's clock), or
@@ -69,6 +60,8 @@ def _truth(model, build, recording) -> dict:
             truth["clock_factor"] = [1.0 + float(e) for e in build.board_clock_error]
         return truth
     truth = {"imu_level_offset_deg": [0.0, 0.0]}
+    from hexopt.calibration.estimate import fitted_joints
+
     for joint in fitted_joints(model):
         truth[f"{joint}_gain"] = {n: 1.0 for n in model.leg_names}
         truth[f"{joint}_offset_deg"] = {n: 0.0 for n in model.leg_names}
