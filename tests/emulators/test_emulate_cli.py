@@ -169,39 +169,6 @@ class Recording:
         return self.emulator.feed(data)
 
 
-@pytest.mark.parametrize("device,code", [(12, 0), (13, 2)], ids=["its-number", "another-number"])
-def test_level_on_the_robot_path_speaks_the_pololu_protocol(model, tmp_path, monkeypatch, capsys,
-                                                            level_i2c_bus, device, code):
-    """``hexopt level --port PTY --device-number N``, in process, against a Maestro set up as
-    the README says (device number 12) and a level emulated MPU-6050 in place of the I2C bus:
-    with 12 every packet is a Pololu packet to device 12 and the run is done; with 13 the
-    Maestro ignores everything and the run is one error line naming the device number."""
-    import json
-
-    from hexopt.cli import main
-    from hexopt.clock import RealClock
-    from hexopt.emulators import MaestroEmulator, PtyMaestroServer
-    from hexopt.emulators.maestro_settings import builder_settings
-
-    level_i2c_bus(accel_noise_std_m_s2=0.03, gyro_noise_std_rad_s=0.001)
-    emu = MaestroEmulator(clock=RealClock(), settings=builder_settings(model))
-    wire = Recording(emu)
-    summary = tmp_path / "run.json"
-    with PtyMaestroServer(wire) as server:
-        got = main(["level", "--port", server.port_path, "--device-number", str(device),
-                    "--i2c-bus", "3", "--model", str(MODEL_PATH), "--summary", str(summary),
-                    "--log", str(tmp_path / "run.csv")])
-    err = capsys.readouterr().err
-    assert got == code
-    assert wire.raw.count(0xAA) == wire.raw.count(bytes([0xAA, device])) > 0
-    if device == 12:
-        assert json.loads(summary.read_text())["outcome"] == "done"
-        assert len(emu.commands) == wire.raw.count(0xAA) and emu.errors == 0
-    else:
-        assert err.count("\n") == 1 and "is 13 not the Maestro's device number" in err
-        assert len(emu.commands) == 0
-
-
 def emulated_settings(*args):
     """The settings ``hexopt emulate maestro ARGS`` serves (its own parser and set-up)."""
     from hexopt.cli import build_parser
@@ -210,25 +177,36 @@ def emulated_settings(*args):
     return _settings(build_parser().parse_args(["emulate", "maestro", *args]))
 
 
+@pytest.mark.parametrize("robot", ["rod-linkage", "3-dof"])
 @pytest.mark.parametrize("device,code", [(12, 0), (13, 2)], ids=["its-number", "another-number"])
-def test_level_of_the_3dof_robot_on_the_robot_path_speaks_the_pololu_protocol(
-        freenove_build, tmp_path, capsys, level_i2c_bus, device, code):
-    """As the 2-DOF test above, with the Freenove robot against the Maestro ``hexopt emulate
-    maestro --model`` sets up for it (24 channels, Go to the stance): device 12 answers and
-    the run is done, device 13 is one error line."""
+def test_level_on_the_robot_path_speaks_the_pololu_protocol(request, model, tmp_path, capsys, level_i2c_bus,
+                                                            robot, device, code):
+    """``hexopt level --port PTY --device-number N``, in process, against a Maestro set up as
+    the README says (device number 12) and a level emulated MPU-6050 in place of the I2C bus:
+    with 12 every packet is a Pololu packet to device 12 and the run is done; with 13 the
+    Maestro ignores everything and the run is one error line naming the device number. The
+    rod-linkage robot's Maestro as a builder sets it up; the Freenove robot's as ``hexopt
+    emulate maestro --model`` does (24 channels, Go to the stance)."""
     import json
 
     from hexopt.cli import main
     from hexopt.clock import RealClock
     from hexopt.emulators import MaestroEmulator, PtyMaestroServer
+    from hexopt.emulators.maestro_settings import builder_settings
 
+    if robot == "3-dof":
+        request.getfixturevalue("freenove_build")  # its compiled solver
+        path, settings = FREENOVE, emulated_settings("--model", str(FREENOVE))
+    else:
+        path, settings = MODEL_PATH, builder_settings(model)
     level_i2c_bus(accel_noise_std_m_s2=0.03, gyro_noise_std_rad_s=0.001)
-    emu = MaestroEmulator(clock=RealClock(), settings=emulated_settings("--model", str(FREENOVE)))
+    emu = MaestroEmulator(clock=RealClock(), settings=settings)
     wire = Recording(emu)
     summary = tmp_path / "run.json"
     with PtyMaestroServer(wire) as server:
         got = main(["level", "--port", server.port_path, "--device-number", str(device),
-                    "--i2c-bus", "3", "--model", str(FREENOVE), "--summary", str(summary)])
+                    "--i2c-bus", "3", "--model", str(path), "--summary", str(summary),
+                    "--log", str(tmp_path / "run.csv")])
     err = capsys.readouterr().err
     assert got == code
     assert wire.raw.count(0xAA) == wire.raw.count(bytes([0xAA, device])) > 0
