@@ -1,6 +1,7 @@
 """``hexopt bench MODEL`` on a ``serial-3dof`` model: the compiled 3-DOF level phase beside
 the six legs' closed-form IK, both timed in C (``serial_cli --bench``: the problem list cycled,
-a different problem on every call, each problem's mean kept, the median over problems), on
+a different problem on every call, each problem's mean kept, the median over problems; the
+fastest of three interleaved runs, as the rod-linkage benchmark's), on
 random slopes within the envelope and beyond it (:mod:`hexopt.bench.serial_cases`); with
 the ctypes call and IPOPT (``solve_serial``) from Python for context, and how often the C's
 joints are IPOPT's.
@@ -69,7 +70,7 @@ def run_serial_benchmark(model: "Model", *, n_cases: int = 200, seed: int = 2026
     ``c_reps`` passes over the list for the closed form; the level phase, some thousand
     times slower, makes ``max(1, c_reps // 100)``.
     """
-    from hexopt.bench.solver import _machine
+    from hexopt.bench.solver import C_RUNS, _machine
     from hexopt.compiled import serial_runtime
 
     solver = serial_runtime.load(model, build_dir)
@@ -82,9 +83,7 @@ def run_serial_benchmark(model: "Model", *, n_cases: int = 200, seed: int = 2026
         f_in = bm.write_problems(Path(tmp) / "within.txt", params)
         f_out = bm.write_problems(Path(tmp) / "beyond.txt", params_beyond)
         progress(f"compiled C in a C loop ({n_cases} problems within the envelope, {len(beyond)} beyond) ...")
-        c = {"level": _c_loop(program, f_in, max(1, c_reps // 100)),
-             "level_beyond": _c_loop(program, f_out, c_reps),
-             "closed_form": _c_loop(program, f_in, c_reps, ["--closed-form"])}
+        c = _c_figures(program, f_in, f_out, c_reps)
     progress("ctypes and IPOPT from Python ...")
     py = _python_figures(model, solver, cases, params)
     spread = {"level_c": c["level"], "level_beyond_c": c["level_beyond"], "closed_form_c": c["closed_form"],
@@ -95,9 +94,25 @@ def run_serial_benchmark(model: "Model", *, n_cases: int = 200, seed: int = 2026
            "agreement": py["agreement"], "machine": _machine(),
            "build": {"dir": str(solver.build_dir), "compiler": native["compiler_version"],
                      "cflags": native["cflags"], "casadi_version": solver.manifest["casadi_version"],
-                     "qpsol_options": solver.manifest["solver"]["options"]["qpsol_options"]}}
+                     "qpsol_options": solver.manifest["solver"]["options"]["qpsol_options"],
+                     "c_reps": c_reps, "c_runs": C_RUNS}}
     out["targets"] = {f"level_c_le_{TARGET_LEVEL_C_US:g}us": out["level_c_us"] <= TARGET_LEVEL_C_US}
     return out
+
+
+def _c_figures(program: list[str], within: Path, beyond: Path, c_reps: int) -> dict:
+    """The three C loops, each the fastest of :data:`hexopt.bench.solver.C_RUNS` interleaved
+    runs (as the rod-linkage benchmark's C loops: the run least disturbed by the machine's
+    other work, so that the figures of both leg kinds compare like with like)."""
+    from hexopt.bench.solver import C_RUNS
+
+    loops = {"level": (within, max(1, c_reps // 100), []), "level_beyond": (beyond, c_reps, []),
+             "closed_form": (within, c_reps, ["--closed-form"])}
+    runs: dict[str, list[dict]] = {k: [] for k in loops}
+    for _ in range(C_RUNS):
+        for key, (problems, reps, extra) in loops.items():
+            runs[key].append(_c_loop(program, problems, reps, extra))
+    return {key: min(r, key=lambda x: x["median_us"]) for key, r in runs.items()}
 
 
 def _c_loop(program: list[str], problems: Path, reps: int, extra: list[str] = ()) -> dict:

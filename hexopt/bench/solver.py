@@ -1,4 +1,4 @@
-"""``hexopt bench MODEL [--json out.json] [--cases N]``: solve-time benchmark, side by side.
+"""``hexopt bench MODEL [MODEL ...] [--json out.json] [--cases N]``: solve-time benchmark, side by side.
 
 On the same random reachable problems (:func:`hexopt.bench.cases.reachable_cases`), in one run
 (C: timed in C by ``levelling_cli --bench``, the problem list cycled so that every call solves
@@ -26,7 +26,14 @@ plus the instruction counts per NLP solve and per one call under ``valgrind --to
 (null when valgrind, the armhf build or qemu-arm is missing). Problems beyond the slope
 envelope (where the SQP iterates) and cold starts are timed for the compiled C as well; the
 SQP iteration counts of the C are compared with CasADi's, and every answer with every other.
-Needs the compiled solver (``make solver``) and CasADi.
+Needs the compiled solver (``make solver``) and CasADi. A ``serial-3dof`` model is measured by
+:mod:`hexopt.bench.serial_bench` instead.
+
+Several MODELs (either leg kind): each measured as above, one after the other in the same run
+with the same options, its own table printed, then one table of every model side by side
+(:mod:`hexopt.bench.solver_sides`: the compiled NLP beside the other kind's, each with its
+closed-form reference in C). JSON: one model's document as it is; several
+``{"models": {name: document}, "side_by_side": the table as data}``.
 """
 
 from __future__ import annotations
@@ -478,29 +485,67 @@ def format_table(res: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """``hexopt bench``; returns the exit code."""
-    import sys
+    """``hexopt bench``; returns the exit code.
 
-    from hexopt.robot.model import load_model
+    Raises
+    ------
+    HexoptError
+        No model (and no ``--bus``), the same model twice, or an option that takes one model
+        given several.
+    """
+    from hexopt.errors import HexoptError
 
+    paths = list(getattr(args, "models", None) or ([args.model] if args.model else []))
     if getattr(args, "bus", False):  # the I2C bus time (hexopt.bench.bus_time)
+        if len(paths) > 1:
+            raise HexoptError("hexopt bench --bus: one model (the bus time of one robot's boards)")
         from hexopt.bench import bus_time
 
         return bus_time.run(args)
-    if args.model is None:
-        raise SystemExit("hexopt bench: a model file is needed (or --bus)")
-    model = load_model(args.model)
+    if not paths:
+        raise HexoptError("hexopt bench: a model file is needed (or --bus)")
+    if len(paths) > 1 and args.build_dir is not None:
+        raise HexoptError("hexopt bench: --build-dir is one model's solver; with several models each "
+                          "uses build/<model>")
+    from hexopt.robot.model import load_model
+
+    models = [load_model(p) for p in paths]  # every file read before anything is measured
+    names = [m.name for m in models]
+    if len(set(names)) < len(names):
+        raise HexoptError(f"hexopt bench: model {next(n for n in names if names.count(n) > 1)!r} given twice")
+    results = {m.name: _measure(m, args) for m in models}
+    if len(results) == 1:
+        res = next(iter(results.values()))
+        return _report(_table_of(res), res, args.json)
+    from hexopt.bench import solver_sides
+
+    tables = [f"model {name}\n{_table_of(res)}" for name, res in results.items()]
+    doc = {"models": results, "side_by_side": solver_sides.side_by_side(results)}
+    return _report("\n\n".join(tables + [solver_sides.format_side_by_side(results)]), doc, args.json)
+
+
+def _measure(model: "Model", args: argparse.Namespace) -> dict:
+    """One model's benchmark document: its leg kind's benchmark, as ``args`` ask."""
+    import sys
+
+    progress = lambda s: print(f"{model.name}: {s}", file=sys.stderr, flush=True)  # noqa: E731
     if model.leg_kind == "serial-3dof":  # the 3-DOF level phase (hexopt.bench.serial_bench)
         from hexopt.bench import serial_bench
 
-        res = serial_bench.run_serial_benchmark(model, n_cases=args.cases, seed=args.seed,
-                                                build_dir=args.build_dir, c_reps=args.reps,
-                                                progress=lambda s: print(s, file=sys.stderr, flush=True))
-        return _report(serial_bench.format_table(res), res, args.json)
-    res = run_benchmark(model, n_cases=args.cases, seed=args.seed, build_dir=args.build_dir,
-                        c_reps=args.reps, valgrind=not args.no_valgrind, qemu=not args.no_qemu,
-                        progress=lambda s: print(s, file=sys.stderr, flush=True))
-    return _report(format_table(res), res, args.json)
+        return serial_bench.run_serial_benchmark(model, n_cases=args.cases, seed=args.seed,
+                                                 build_dir=args.build_dir, c_reps=args.reps, progress=progress)
+    return run_benchmark(model, n_cases=args.cases, seed=args.seed, build_dir=args.build_dir,
+                         c_reps=args.reps, valgrind=not args.no_valgrind, qemu=not args.no_qemu,
+                         progress=progress)
+
+
+def _table_of(res: dict) -> str:
+    """The one-model table of a benchmark document, by its leg kind."""
+    if "level_c_us" in res:
+        from hexopt.bench import serial_bench
+
+        return serial_bench.format_table(res)
+    return format_table(res)
 
 
 def _report(table: str, res: dict, json_path: str | None) -> int:
@@ -512,12 +557,24 @@ def _report(table: str, res: dict, json_path: str | None) -> int:
     return 0
 
 
+class _Models(argparse.Action):
+    """The positional MODELs: ``models`` every one given, ``model`` the first (None: none), so
+    that a caller of one model reads ``args.model`` as before."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        values = list(values or [])
+        namespace.models = values
+        setattr(namespace, self.dest, values[0] if values else None)
+
+
 def add_bench_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``hexopt bench`` on ``subparsers``; sets ``func``."""
     p = subparsers.add_parser("bench", help="solve-time benchmark of the levelling solvers",
                               description=__doc__.split("\n\n")[0])
-    p.add_argument("model", nargs="?", help="model file (models/*.toml); with --bus optional "
-                   "(default models/paper_hexapod_pca9685.toml)")
+    p.add_argument("model", nargs="*", action=_Models, default=None, metavar="MODEL",
+                   help="model file (models/*.toml); several: each measured in this run, one after "
+                        "the other, and printed side by side; with --bus one, optional "
+                        "(default models/paper_hexapod_pca9685.toml)")
     p.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     p.add_argument("--cases", type=int, default=200, help="random reachable problems (default: 200)")
     p.add_argument("--seed", type=int, default=2026, help="seed of the problems (default: 2026)")
