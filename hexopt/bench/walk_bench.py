@@ -14,9 +14,17 @@ levelling benchmark's: :func:`hexopt.bench.twin_job.calibration_path`) and as dr
 (:data:`TARGETS`): speed ≥ 1.5 cm/s, true tilt rms ≤ 0.5° and max ≤ 1.5°, never falling, foot
 slip ≤ 5 mm per stride (median over every stance). Figures, not tests: nothing asserts.
 
+**Other models, side by side** (``--model FILE``, repeatable, either leg kind): the cases
+but the S3111 ones (which are their own model's) walked on each model instead of
+:data:`WALK_MODEL`, every walk of every model one sweep (:mod:`hexopt.sweep`), each model
+calibrated once (build seed 0, cached); each model's table, then one table of all of them side
+by side (:mod:`hexopt.bench.walk_sides`: speed, true tilt, slip, tick cost). 3-DOF legs walk on
+one plane, so the ramp cases are not walked on them (the table says so). JSON: one ``--model``
+the default run's document; several ``{"targets", "models": {name: document}, "side_by_side"}``.
+
 **The walking envelope.** The steepest slope the body can walk level on, per yaw, from the
 knees' stroke alone (:func:`hexopt.walking.legs.steepest_walkable`: the height window leaves
-the full 12 mm lift, or the least 5 mm clearance), printed after the table.
+the full 12 mm lift, or the least 5 mm clearance), printed after a rod-linkage model's table.
 
 **The control loop's cost.** Every tick of every run records its wall time from the IMU
 samples in hand to the last Set Target written (the trim, the gait, each leg's closed form,
@@ -33,6 +41,7 @@ import argparse
 import json
 import math
 import statistics
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -56,11 +65,11 @@ CASES = (("up", WALK_MODEL, 5.0, 0.0, None), ("across", WALK_MODEL, 5.0, 90.0, N
 PERIOD_MS = 20.0
 
 
-def walk_job(case: tuple, robot: str, calibration_path, distance_m: float) -> TwinJob:
+def walk_job(case: tuple, robot: str, calibration_path, distance_m: float, model_path: str | None = None) -> TwinJob:
     """The :class:`~hexopt.bench.twin_job.TwinJob` of one :data:`CASES` entry on ``robot``
-    (the robot as built: build seed 0)."""
-    name, model_path, slope, yaw, terrain = case
-    return TwinJob(model_path, slope, math.radians(yaw), build_seed=None if robot == AS_DRAWN else 0,
+    (the robot as built: build seed 0), on ``model_path`` (default: the case's own model)."""
+    name, own_model, slope, yaw, terrain = case
+    return TwinJob(model_path or own_model, slope, math.radians(yaw), build_seed=None if robot == AS_DRAWN else 0,
                    calibration_path=calibration_path, robot=robot, case=name, terrain=terrain,
                    distance_m=distance_m)
 
@@ -156,42 +165,140 @@ def add_walk_bench_parser(sub) -> None:
     p.add_argument("--distance", type=float, default=1.0, metavar="M", help="each walk, m (default 1)")
     p.add_argument("--robots", default="calibrated,drawn",
                    help="comma list of calibrated (as built, build seed 0, its calibration) and drawn")
-    p.add_argument("--cases", default=",".join(c[0] for c in CASES),
-                   help="comma list of the cases to run (default all)")
+    p.add_argument("--cases", default=None,
+                   help="comma list of the cases to run (default all; with --model every case but "
+                        "the S3111 ones, which are their own model's)")
+    p.add_argument("--model", action="append", default=None, metavar="FILE",
+                   help=f"walk the cases on this model instead of {WALK_MODEL} (either leg kind); repeat "
+                        "it to walk several models in the same sweep, side by side")
     p.add_argument("--json", metavar="FILE", help="write every row here")
     add_sweep_arguments(p, what="walks")
     p.set_defaults(func=run)
 
 
+@dataclass(frozen=True)
+class Plan:
+    """What one ``walk-bench`` run walks: ``robots``; ``walks`` as (case, model path) pairs;
+    ``models`` ``{model path: (name, leg kind)}`` of the ``--model`` files in order (empty:
+    the cases' own models); ``not_run`` ``{model name: {case: why}}``: cases a leg kind does
+    not walk."""
+
+    robots: list
+    walks: list
+    models: dict = field(default_factory=dict)
+    not_run: dict = field(default_factory=dict)
+
+
+def plan_walks(robots_arg: str, cases_arg: str | None, model_paths) -> Plan:
+    """The walks of ``--robots``, ``--cases`` and ``--model`` (:class:`Plan`).
+
+    Raises
+    ------
+    HexoptError
+        An unknown robot or case, a case of its own model asked for with ``--model``, the
+        same model twice.
+    """
+    from hexopt.errors import HexoptError
+    from hexopt.robot.leg_kinds import SERIAL_3DOF
+    from hexopt.robot.model import load_model
+
+    robots = [{"calibrated": CALIBRATED, "drawn": AS_DRAWN}.get(r.strip()) for r in robots_arg.split(",")]
+    if None in robots:
+        raise HexoptError(f"--robots: calibrated and/or drawn, got {robots_arg!r}")
+    own = [c[0] for c in CASES if c[1] != WALK_MODEL]  # cases of a model of their own
+    default = [c[0] for c in CASES if not model_paths or c[0] not in own]
+    wanted = default if cases_arg is None else [c.strip() for c in cases_arg.split(",")]
+    cases = [c for c in CASES if c[0] in wanted]
+    if len(cases) != len(wanted):
+        raise HexoptError(f"--cases: known cases are {', '.join(c[0] for c in CASES)}; got {cases_arg!r}")
+    if not model_paths:
+        return Plan(robots, [(c, c[1]) for c in cases])
+    if any(c[0] in own for c in cases):
+        raise HexoptError(f"--cases: {', '.join(c[0] for c in cases if c[0] in own)} walk their own model "
+                          f"({S3111_MODEL}), not one of --model")
+    models = {}
+    for path in model_paths:
+        m = load_model(path)
+        if any(name == m.name for name, _ in models.values()):
+            raise HexoptError(f"--model: {m.name} given twice")
+        models[path] = (m.name, m.leg_kind)
+    not_run = {name: {c[0]: f"{kind} legs walk on one plane, not a ramp (hexopt walk refuses --terrain ramp)"
+                      for c in cases if c[4] == "ramp"} for name, kind in models.values() if kind == SERIAL_3DOF}
+    walks = [(c, path) for path, (name, _) in models.items() for c in cases if c[0] not in not_run.get(name, {})]
+    return Plan(robots, walks, models, {n: w for n, w in not_run.items() if w})
+
+
 def run(args) -> int:
+    """``hexopt walk-bench``; returns the exit code."""
     from hexopt.errors import HexoptError
     from hexopt.robot.model import load_model
 
-    robots = [{"calibrated": CALIBRATED, "drawn": AS_DRAWN}.get(r.strip()) for r in args.robots.split(",")]
-    if None in robots:
-        raise HexoptError(f"--robots: calibrated and/or drawn, got {args.robots!r}")
-    wanted = [c.strip() for c in args.cases.split(",")]
-    cases = [c for c in CASES if c[0] in wanted]
-    if len(cases) != len(wanted):
-        raise HexoptError(f"--cases: known cases are {', '.join(c[0] for c in CASES)}; got {args.cases!r}")
+    plan = plan_walks(args.robots, args.cases, args.model)
     opts = sweep_options(args)
     with opts.executor() as ex:
         cal = {}
-        if CALIBRATED in robots:  # build seed 0 of each model, calibrated once and cached
-            paths = sorted({c[1] for c in cases})
+        if CALIBRATED in plan.robots:  # build seed 0 of each model, calibrated once and cached
+            paths = list(dict.fromkeys(path for _, path in plan.walks))
             cal = dict(zip(paths, calibrate_builds(ex, [(load_model(p), 0) for p in paths])))
             for path in cal.values():
                 if path.startswith("error:"):
                     raise HexoptError(path[len("error: "):])
-        jobs = with_calibration_text(walk_job(c, robot, cal.get(c[1]) if robot == CALIBRATED else None,
-                                              args.distance) for robot in robots for c in cases)
+        jobs = with_calibration_text(walk_job(c, robot, cal.get(path) if robot == CALIBRATED else None,
+                                              args.distance, path)
+                                     for robot in plan.robots for c, path in plan.walks)
         rows = ex.map(walk_run, jobs, what="walks", **opts.stream_args())
+    if len(plan.models) > 1:
+        return _report_side_by_side(plan, rows, args.json)
+    path = next(iter(plan.models), WALK_MODEL)
+    env = walking_envelope(path) if _rod_linkage(path) else None
     print(format_table(rows))
-    env = walking_envelope()
-    print(format_envelope(env))
+    print(format_envelope(env) if env is not None else _NO_ENVELOPE)
+    for why in plan.not_run.values():
+        print("\n".join(f"not walked: {case}: {reason}" for case, reason in why.items()))
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"targets": TARGETS, "ticks": tick_figures(rows), "walking_envelope_deg": env,
-                       "rows": [{k: v for k, v in r.items() if k != "tick_ms"} for r in rows]}, f, indent=1)
-        print(f"wrote {args.json}")
+        _write(args.json, _document(rows, env))
+    return 0
+
+
+#: What is printed instead of the walking envelope for 3-DOF legs.
+_NO_ENVELOPE = ("walking envelope: not computed for serial-3dof legs (hexopt.walking.legs.steepest_walkable "
+                "is the rod-linkage knees' stroke)")
+
+
+def _rod_linkage(path: str) -> bool:
+    from hexopt.robot.leg_kinds import ROD_LINKAGE_2DOF
+    from hexopt.robot.model import load_model
+
+    return load_model(path).leg_kind == ROD_LINKAGE_2DOF
+
+
+def _document(rows, env) -> dict:
+    """One model's JSON document (the default run's shape)."""
+    return {"targets": TARGETS, "ticks": tick_figures(rows), "walking_envelope_deg": env,
+            "rows": [{k: v for k, v in r.items() if k != "tick_ms"} for r in rows]}
+
+
+def _write(path: str, doc: dict) -> None:
+    with open(path, "w") as f:
+        json.dump(doc, f, indent=1)
+    print(f"wrote {path}")
+
+
+def _report_side_by_side(plan: Plan, rows, json_path) -> int:
+    """Several ``--model``: each model's table, then :mod:`hexopt.bench.walk_sides`' table; the
+    JSON ``{"targets", "models": {name: one model's document}, "side_by_side"}``."""
+    from hexopt.bench import walk_sides
+
+    rows_of = {name: [r for r in rows if r["model"] == name] for name, _ in plan.models.values()}
+    docs = {}
+    for path, (name, _) in plan.models.items():
+        env = walking_envelope(path) if _rod_linkage(path) else None
+        print(f"model {name}\n{format_table(rows_of[name])}")
+        print(format_envelope(env) if env is not None else _NO_ENVELOPE)
+        print()
+        docs[name] = _document(rows_of[name], env)
+    table = walk_sides.side_by_side(rows_of, {n: k for n, k in plan.models.values()}, plan.not_run)
+    print(walk_sides.format_side_by_side(table))
+    if json_path:
+        _write(json_path, {"targets": TARGETS, "models": docs, "side_by_side": table})
     return 0
