@@ -8,7 +8,8 @@ The steps, each in its own module::
     3. write them as one self-contained C file       hexopt.codegen.generate.write_c
     4. stamp the build directory: manifest.json      hexopt.codegen.manifest
     4b. the repositioning plans: reposition.npz      hexopt.codegen.reposition_table
-       (rod-linkage models; listed in the manifest)
+       (rod-linkage models; serial-3dof: where the   (hexopt.codegen.serial_reposition_table)
+       feet stand, serial_reposition.npz; listed in the manifest)
     5. compile each target: liblevelling.so and      hexopt.codegen.compile (hexopt.codegen.targets)
        levelling_cli (skipped with --no-compile)
 
@@ -60,6 +61,10 @@ def build(model_path: str | Path, out_dir: str | Path, *, target: str = "auto",
         from hexopt.codegen import reposition_table
 
         stamp["reposition_table"] = reposition_table.write(model, out_dir)
+    else:
+        from hexopt.codegen import serial_reposition_table
+
+        stamp["reposition_table"] = serial_reposition_table.write(model, out_dir)
     manifest.write(out_dir, stamp)
     notes: list[str] = []
     if compile_:                                                     # 5

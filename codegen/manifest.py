@@ -166,8 +166,9 @@ def stale_reasons(build_dir: Path, model: "Model") -> list[str]:
             reasons.append(f"{name} missing or edited")
     if model.leg_kind != serial_abi.PROBLEM:
         from hexopt.codegen.reposition_table import stale_reason  # noqa: PLC0415
-
-        reasons.extend(r for r in [stale_reason(build_dir, model)] if r)
+    else:
+        from hexopt.codegen.serial_reposition_table import stale_reason  # noqa: PLC0415
+    reasons.extend(r for r in [stale_reason(build_dir, model)] if r)
     current = source_hashes(for_manifest(m))
     for name, entry in m.get("targets", {}).items():
         if entry.get("sources_sha256") != current:

@@ -4,7 +4,7 @@
 (:mod:`hexopt.levelling.plan_table`); the repositioning NLP is solved here over the grid. The
 manifest lists the file (``reposition_table``: name, SHA-256, format, grid); the table carries
 the model file's SHA-256 and its format itself, which the robot checks. Rod-linkage models
-only (the repositioning NLP is 2-DOF).
+(the repositioning NLP is 2-DOF; a 3-DOF model's table: :mod:`hexopt.codegen.serial_reposition_table`).
 """
 
 from __future__ import annotations
