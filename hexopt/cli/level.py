@@ -33,7 +33,11 @@
     :mod:`hexopt.stepping`. With ``--method compiled`` (default) or ``closed_form`` the hips
     come from the plans the codegen step wrote (``build/<model>/reposition.npz``, no CasADi;
     missing or stale: one error: line); with ``sqp`` or ``ipopt`` from the repositioning NLP
-    solved live (CasADi).
+    solved live (CasADi). A ``serial-3dof`` robot chooses where each foot stands instead and
+    steps the feet there one leg at a time (the five standing legs' margin and torques, every
+    tick's joint and pulse limits checked before anything moves), then levels with the feet
+    where they stand: :mod:`hexopt.stepping.serial_reposition_run`, the table
+    ``build/<model>/serial_reposition.npz``.
 ``--video run.mp4`` (twin)
     Render the run headless (MuJoCo's offscreen renderer, EGL or OSMesa; ffmpeg from
     ``imageio-ffmpeg``), 30 frames per simulated second: :mod:`hexopt.sim.video`.
@@ -124,7 +128,8 @@ def add_level_parser(sub) -> None:
                         "slopes (--method compiled/closed_form: the plans in build/<model>/reposition.npz; "
                         "sqp/ipopt: the repositioning NLP live) and "
                         "reach them by steps, one leg at a time (stability and knee torque checked "
-                        "before every lift)")
+                        "before every lift); serial-3dof legs: where each foot stands "
+                        "(build/<model>/serial_reposition.npz), the feet stepped there")
     from hexopt.cli.fault_args import add_fault_arguments
 
     add_fault_arguments(p)  # --fault NAME (repeatable), --list-faults
@@ -299,7 +304,6 @@ def _level(args, log_path) -> _Run:
         if args.mcap:
             log.sinks.append(_mcap_sink(args, model))
         _check_solver(model, args.method)
-        _check_leg_kind(args, model)
         plan = _reposition_plan(model, args.method) if args.reposition else None
         cal = _read_calibration(args, model)
         if args.sim:
@@ -324,11 +328,21 @@ def _reposition_plan(model, method: str):
     """``--reposition``'s plan, before anything moves: the table of the build directory
     (``compiled``, ``closed_form``: one error: line when it is missing or stale), or the NLP
     live (``sqp``, ``ipopt``: CasADi, checked with the method)."""
+    from hexopt.compiled.runtime import default_build_dir
+    from hexopt.robot.leg_kinds import SERIAL_3DOF
+
+    if model.leg_kind == SERIAL_3DOF:  # where each foot stands (hexopt.stepping.serial_reposition_run)
+        from hexopt.stepping.serial_reposition_run import serial_nlp_plan, serial_table_plan
+
+        if method in ("sqp", "ipopt"):
+            return serial_nlp_plan()
+        from hexopt.levelling.serial_plan_table import FILE_NAME, read_table
+
+        return serial_table_plan(read_table(default_build_dir(model) / FILE_NAME, model))
     from hexopt.stepping.reposition_run import nlp_plan, table_plan
 
     if method in ("sqp", "ipopt"):
         return nlp_plan()
-    from hexopt.compiled.runtime import default_build_dir
     from hexopt.levelling.plan_table import FILE_NAME, read_table
 
     return table_plan(read_table(default_build_dir(model) / FILE_NAME, model))
@@ -375,17 +389,6 @@ def _run_twin(args, model, config, log, log_path, cal, plan=None) -> _Run:
                 tuple(run.faults), run.video, run.truth)
 
 
-def _check_leg_kind(args, model) -> None:
-    """What a serial-3dof robot cannot do yet, refused before anything moves (one line each);
-    calibration files are refused by the session itself."""
-    from hexopt.robot.leg_kinds import SERIAL_3DOF, LegKindError
-
-    if model.leg_kind == SERIAL_3DOF and args.reposition:
-        raise LegKindError(f"{model.leg_kind} legs: not yet supported by hexopt level --reposition "
-                           f"(stepping the feet to new places; `hexopt envelope --reposition` gives "
-                           f"the places) ({model.path})")
-
-
 def uncalibrated_note(args, model=None) -> str:
     """One line for a run without ``--calibration`` on a robot as built: what that costs and the
     command that calibrates this robot (the same model, bus and port, or build seed)."""
@@ -429,9 +432,9 @@ def _run_robot(args, model, config, log, cal=None, plan=None):
         if args.reposition:
             import functools
 
-            from hexopt.stepping.reposition_run import RepositionRunner
+            from hexopt.stepping.reposition_run import reposition_runner
 
-            make = functools.partial(RepositionRunner, plan=plan)
+            make = functools.partial(reposition_runner, plan=plan)
         return make(model, robot.imu, robot.maestro, ServoMap.from_model(model), config=config,
                     log=log, calibration=cal, calibration_path=args.calibration).run()
 

@@ -191,8 +191,9 @@ def run_on_twin(model, *, inclination: float, yaw: float, config: RunnerConfig =
     runner's hold window (``Runner.hold_t0`` .. ``hold_t1``).
 
     ``reposition``: step the feet to new hips before levelling (``hexopt level --reposition``):
-    the keyword arguments of :class:`hexopt.stepping.reposition_run.RepositionRunner` (``{}``:
-    its defaults); the summary's ``max_foot_slip_mm`` is then the stance feet's slip
+    the keyword arguments of :func:`hexopt.stepping.reposition_run.reposition_runner` (``{}``:
+    its defaults; a 3-DOF robot steps its feet to new places); the summary's
+    ``max_foot_slip_mm`` is then the stance feet's slip
     (:class:`hexopt.sim.slip.StanceSlip`: a swing foot is not counted while it is up).
 
     ``device_number``: talk to the twin's Maestro in the Pololu protocol with this device
@@ -219,10 +220,10 @@ def run_on_twin(model, *, inclination: float, yaw: float, config: RunnerConfig =
         make, feet = Runner, None
         if reposition is not None:
             from hexopt.sim.slip import StanceSlip
-            from hexopt.stepping.reposition_run import RepositionRunner
+            from hexopt.stepping.reposition_run import reposition_runner
 
             feet = StanceSlip(s.twin)
-            make = functools.partial(RepositionRunner, feet=feet, **reposition)
+            make = functools.partial(reposition_runner, feet=feet, **reposition)
         runner = make(model, s.imu, s.maestro, s.servo_map, config=config, log=s.log,
                       now=s.clock.now, sleep=s.clock.sleep,
                       slip=s.twin.max_foot_slip if feet is None else feet,

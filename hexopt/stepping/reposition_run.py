@@ -219,3 +219,19 @@ class RepositionRunner(Runner):
         session = Session(model, imu, maestro, servo_map, **kwargs)
         SessionFront.__init__(self, session, RepositionJob(session, plan=plan, step_config=step_config,
                                                            feet=feet, crouch_m=crouch_m))
+
+
+def reposition_runner(model, imu, maestro, servo_map, **kwargs):
+    """The ``--reposition`` runner for ``model``'s legs: a
+    :class:`hexopt.stepping.serial_reposition_run.SerialRepositionRunner` for ``serial-3dof``
+    ones (``plan``, ``feet`` and the runner's keywords; the rod-linkage step's ``step_config``
+    and ``crouch_m`` do not apply), else a :class:`RepositionRunner`."""
+    from hexopt.robot.leg_kinds import SERIAL_3DOF
+
+    if model.leg_kind == SERIAL_3DOF:
+        from hexopt.stepping.serial_reposition_run import SerialRepositionRunner
+
+        kwargs.pop("step_config", None)
+        kwargs.pop("crouch_m", None)
+        return SerialRepositionRunner(model, imu, maestro, servo_map, **kwargs)
+    return RepositionRunner(model, imu, maestro, servo_map, **kwargs)

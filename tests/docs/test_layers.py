@@ -185,7 +185,8 @@ FORBIDDEN_IN_CORE = ["hexopt.imu", "hexopt.servo", "hexopt.sim", "hexopt.emulato
 ONBOARD = ["hexopt.compiled.runtime", "hexopt.solve", "hexopt.imu", "hexopt.servo", "hexopt.runner",
            "hexopt.cli.level", "hexopt.cli.drivers", "hexopt.cli.robot", "hexopt.cli.pca9685_servo",
            "hexopt.servo.pca9685", "hexopt.loop.rest_pose", "hexopt.levelling.plan_table",
-           "hexopt.stepping.reposition_run",
+           "hexopt.stepping.reposition_run", "hexopt.stepping.serial_reposition_run",
+           "hexopt.levelling.serial_plan_table",
            "hexopt.walking.gait", "hexopt.walking.legs", "hexopt.walking.walker", "hexopt.cli.walk",
            "hexopt.walking.walk_shell", "hexopt.walking.serial_walker"]
 

@@ -4,7 +4,8 @@ line, the real Maestro and MPU-6050 drivers, the 3-DOF twin. As drawn it levels 
 uncalibrated it reaches the band by the IMU (the true tilt is the IMU's own error, and the
 note says how to calibrate);
 beyond the envelope it probes every leg, then reports the slope beyond reach and exits 1; in hold mode it keeps the
-body level while the ground steepens; what the 3-DOF robot cannot do yet is one error line."""
+body level while the ground steepens; with ``--reposition`` it steps its feet to where they let
+the body level on a slope beyond the feet-fixed envelope, and levels it."""
 
 from __future__ import annotations
 
@@ -12,9 +13,7 @@ import json
 import subprocess
 import sys
 
-import pytest
-
-from conftest import ROOT, one_error_line
+from conftest import ROOT
 
 FREENOVE = "models/freenove_big_hexapod.toml"
 
@@ -71,7 +70,23 @@ def test_it_holds_the_body_level_on_ground_that_steepens(tmp_path, freenove_buil
     assert s["hold_true_tilt_max_deg"] < 0.45 and s["true_tilt_deg"] < 0.3  # the twin's truth
 
 
-@pytest.mark.parametrize("args,what", [(["--reposition"], "hexopt level --reposition")])
-def test_what_it_cannot_do_yet_is_one_line(tmp_path, args, what):
-    r, _ = level(tmp_path, "--ideal", *args)
-    one_error_line(r, f"serial-3dof legs: not yet supported by {what}", FREENOVE)
+def test_with_its_feet_repositioned_it_levels_beyond_the_fixed_feet_envelope(tmp_path, freenove_build):
+    """33.5 deg facing uphill: beyond the feet-fixed envelope there (32.47 deg; the closed form
+    and IPOPT with the feet fixed leave it tilted), within the repositioned one (34.99 deg): the
+    six feet stepped one at a time to the table's placement, then levelled, the body truly level."""
+    import math
+
+    import numpy as np
+
+    from hexopt.levelling.serial_nlp import solve_serial
+    from hexopt.levelling.serial_path import feet_of
+    from hexopt.robot import tilt
+
+    model, _ = freenove_build
+    q = np.array([leg.stance for leg in model.legs])
+    up = tilt.up_on_slope(math.radians(33.5), 0.0, tilt.fit_plane(feet_of(model, q))[0])
+    assert not solve_serial(model, q, up, method="ipopt").reachable  # the feet where they stand: beyond reach
+    r, s = level(tmp_path, "--ideal", "--slope", "33.5", "--yaw", "0", "--reposition")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert s["outcome"] == "done" and s["steps"] == 6
+    assert s["true_tilt_deg"] < 0.3 and s["max_foot_slip_mm"] < 15.0  # the twin's truth
