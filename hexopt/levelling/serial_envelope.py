@@ -48,7 +48,9 @@ class SerialEnvelopeRow:
     stability_margin: float = float("nan")
 
 
-def _stance_up(model: "Model", inclination: float, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+def stance_up(model: "Model", inclination: float, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+    """(joints (6, 3) rad, gravity-up in the body frame) of the robot in its ``[stance]`` on a
+    plain slope of ``inclination`` at ``yaw`` (rad): what each bisection step solves."""
     joints = np.array([model.leg(n).stance for n in model.leg_names])
     feet = np.array([sl.foot_position(model.leg(n), q) for n, q in zip(model.leg_names, joints)])
     return joints, tilt.up_on_slope(inclination, yaw, tilt.fit_plane(feet)[0])
@@ -75,7 +77,7 @@ def envelope_row(model: "Model", yaw: float, solve: Solve | None = None) -> Seri
     solve = solve or _ipopt
 
     def levels(incl):
-        joints, up = _stance_up(model, incl, yaw)
+        joints, up = stance_up(model, incl, yaw)
         return solve(model, joints, up)
 
     lo, hi = 0.0, MAX_INCLINATION

@@ -227,14 +227,19 @@ SQP_OPTIONS = {
 
 
 class _Solvers:
-    """nlpsol instances per model and plugin (building one takes a few hundred ms)."""
+    """nlpsol instances per model and plugin (building one takes a few hundred ms); the last
+    :attr:`KEEP` only, the oldest dropped first: a design sweep's worker builds one per
+    candidate and never returns to an old one."""
 
     _cache: dict[tuple[str, str], tuple[SerialNlp, "ca.Function", "ca.Function"]] = {}
+    KEEP = 8
 
     @classmethod
     def get(cls, model: "Model", plugin: str):
         key = (model.sha256, plugin)
         if key not in cls._cache:
+            while len(cls._cache) >= cls.KEEP:
+                cls._cache.pop(next(iter(cls._cache)))
             nlp = serial_levelling_nlp(model)
             opts = SQP_OPTIONS if plugin == "sqpmethod" else IPOPT_OPTIONS
             solver = ca.nlpsol(f"serial_levelling_{plugin}", plugin, nlp.as_dict(), opts)

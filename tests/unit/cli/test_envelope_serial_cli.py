@@ -36,8 +36,8 @@ def test_the_envelope_of_a_3dof_model(tmp_path, capsys, freenove_build):
     assert all(m > 0 for m in doc["stability_margin_mm"])
     model = hexopt.load_model(ROOT / FREENOVE)
     edge = math.radians(incl[1])  # the compiled path's edge, judged by IPOPT alone
-    assert solve_serial(model, *se._stance_up(model, edge, math.pi / 2)).reachable
-    assert not solve_serial(model, *se._stance_up(model, edge + 3 * se.RESOLUTION, math.pi / 2)).reachable
+    assert solve_serial(model, *se.stance_up(model, edge, math.pi / 2)).reachable
+    assert not solve_serial(model, *se.stance_up(model, edge + 3 * se.RESOLUTION, math.pi / 2)).reachable
 
 
 @pytest.mark.slow

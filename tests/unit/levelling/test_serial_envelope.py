@@ -24,9 +24,9 @@ def model():
 def test_edge_is_levelled_below_and_not_above(model):
     row = se.envelope_row(model, math.radians(30.0))
     assert math.radians(10.0) < row.max_inclination < se.MAX_INCLINATION
-    joints, up = se._stance_up(model, row.max_inclination, row.yaw)
+    joints, up = se.stance_up(model, row.max_inclination, row.yaw)
     assert se.solve_serial(model, joints, up).reachable
-    joints, up = se._stance_up(model, row.max_inclination + 2 * se.RESOLUTION, row.yaw)
+    joints, up = se.stance_up(model, row.max_inclination + 2 * se.RESOLUTION, row.yaw)
     assert not se.solve_serial(model, joints, up).reachable
     mirror = se.envelope_row(model, math.radians(150.0))  # the model is mirror symmetric (x -> -x)
     assert mirror.max_inclination == pytest.approx(row.max_inclination, abs=2 * se.RESOLUTION)
