@@ -12,8 +12,10 @@ from dataclasses import replace
 from pathlib import Path
 
 from hexopt.cli.args import finite_float, int_in
+from hexopt.robot.leg_kinds import ROD_LINKAGE_2DOF, SERIAL_3DOF
 
-#: Row keys of the CSV, in order (the per-heading lists are in the JSON only).
+#: Row keys of the CSV of rod-linkage candidates, in order (the per-heading lists are in the
+#: JSON only; a 3-DOF model's are :data:`hexopt.design.serial_score.FIGURES`).
 CSV_FIGURES = ("valid", "envelope_min_deg", "envelope_mean_deg", "envelope_min_yaw_deg", "binding",
                "torque_margin", "stance_load_fraction", "lift_load_fraction", "slope_load_fraction", "stability_margin_mm",
                "stance_stability_margin_mm", "transmission_margin_deg", "assembly_reach_deg", "crank_margin_deg", "ground_clearance_mm", "leg_gap_mm",
@@ -28,7 +30,15 @@ _LIMIT_FLAGS = (("min_transmission_deg", "least distance of the transmission ang
                                        "(default 0.8: torque left to move the body)"),
                 ("min_stability_margin_mm", "least stability margin at the envelope, mm (default: the model's)"),
                 ("min_ground_clearance_mm", "least body clearance over the lowest foot, mm (default 20)"),
-                ("min_leg_gap_mm", "least distance between neighbouring legs, mm (default 10)"))
+                ("min_leg_gap_mm", "least distance between neighbouring legs, mm (default 10)"),
+                ("min_joint_margin_deg", "serial-3dof legs: least distance of a stance joint from its limits, deg "
+                                         "(default 5)"))
+#: The limit flags of one leg kind only.
+_KIND_FLAGS = {"min_transmission_deg": ROD_LINKAGE_2DOF, "min_assembly_reach_deg": ROD_LINKAGE_2DOF,
+               "min_crank_deg": ROD_LINKAGE_2DOF, "min_joint_margin_deg": SERIAL_3DOF}
+#: Headings of each envelope by leg kind: a 3-DOF heading is a bisection with the levelling NLP
+#: (about 0.35 s), a rod-linkage one part of a closed form over every heading at once.
+DEFAULT_HEADINGS = {ROD_LINKAGE_2DOF: 72, SERIAL_3DOF: 24}
 
 
 def add_design_parser(sub) -> None:
@@ -40,8 +50,8 @@ def add_design_parser(sub) -> None:
                         "linkage.EG_mm=42:62 or legs.knee_limits_deg[0]=32:42 (repeat for more keys)")
     p.add_argument("--samples", type=int_in(1, 10**7), default=256, metavar="N", help="candidates (default 256)")
     p.add_argument("--seed", type=int_in(0), default=0, metavar="S", help="seed of the Latin hypercube (default 0)")
-    p.add_argument("--headings", type=int_in(4, 720), default=72, metavar="N",
-                   help="headings of each envelope over 360 deg (default 72)")
+    p.add_argument("--headings", type=int_in(4, 720), default=None, metavar="N",
+                   help="headings of each envelope over 360 deg (default 72; 24 for serial-3dof legs)")
     for name, text in _LIMIT_FLAGS:
         p.add_argument("--" + name.replace("_", "-"), type=finite_float, metavar="X", help=text)
     p.add_argument("--reposition-top", type=int_in(0), default=0, metavar="N",
@@ -52,24 +62,36 @@ def add_design_parser(sub) -> None:
     p.add_argument("--csv", metavar="FILE", help="write every candidate as one CSV row")
     p.add_argument("--write-model", metavar="FILE", help="write the best valid design as a model file")
     p.add_argument("--plot", metavar="FILE", help="plot the front and the best envelopes beside the base's (PNG)")
-    p.add_argument("--chunk", type=int_in(1), default=None, metavar="N", help="candidates per sweep task (default 25)")
+    p.add_argument("--chunk", type=int_in(1), default=None, metavar="N",
+                   help="candidates per sweep task (default 25; 1 for serial-3dof legs)")
     from hexopt.sweep import add_sweep_arguments
 
     add_sweep_arguments(p, what="candidate chunks")
     p.set_defaults(func=run)
 
 
+def _check_leg_kind(args, kind: str) -> None:
+    """Refuse a flag of the other leg kind (one error line naming it)."""
+    from hexopt.design.space import DesignSpaceError
+
+    for name, owner in _KIND_FLAGS.items():
+        if getattr(args, name) is not None and owner != kind:
+            raise DesignSpaceError(f"--{name.replace('_', '-')}: a limit of {owner} legs; {args.model} has {kind} legs")
+    if kind == SERIAL_3DOF and args.optimise:
+        raise DesignSpaceError(f"--optimise: the refinement NLP is the rod linkage's; {args.model} has {kind} legs "
+                               f"(its candidates are scored by the sweep alone)")
+
+
 def build_problem(args):
     """The sweep's :class:`~hexopt.design.evaluate.Problem` from the command line."""
     import tomllib
 
-    from hexopt.design import score, space
+    from hexopt.design import score, serial_score, space
     from hexopt.design.evaluate import Problem
-    from hexopt.robot.leg_kinds import require_rod_linkage
     from hexopt.robot.model import load_model
 
     base = load_model(args.model)
-    require_rod_linkage(base, "hexopt design (its scores and refinement are the rod linkage's)")
+    _check_leg_kind(args, base.leg_kind)
     text = Path(args.model).read_text()
     doc = tomllib.loads(text)
     varies = tuple(space.parse_vary(t) for t in args.vary)
@@ -78,9 +100,18 @@ def build_problem(args):
         raise space.DesignSpaceError(f"--vary: a key is given twice ({', '.join(k for k in keys if keys.count(k) > 1)})")
     for v in varies:
         space.check(doc, v)
-    limits = score.default_limits(base)
+    serial = base.leg_kind == SERIAL_3DOF
+    limits = serial_score.default_limits(base) if serial else score.default_limits(base)
     given = {k: getattr(args, k) for k, _ in _LIMIT_FLAGS if getattr(args, k) is not None}
-    return Problem(text, args.model, varies, replace(limits, **given), headings=args.headings)
+    return Problem(text, args.model, varies, replace(limits, **given),
+                   headings=args.headings or DEFAULT_HEADINGS[base.leg_kind], leg_kind=base.leg_kind)
+
+
+def csv_figures(problem) -> tuple[str, ...]:
+    """The CSV's figure columns for the problem's leg kind."""
+    from hexopt.design.serial_score import FIGURES
+
+    return FIGURES if problem.leg_kind == SERIAL_3DOF else CSV_FIGURES
 
 
 def reason_kind(reason: str) -> str:
@@ -119,10 +150,11 @@ def write_csv(path: str, problem, rows) -> None:
 
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["index", *[v.key for v in problem.varies], *CSV_FIGURES, "reasons"])
+        figures = csv_figures(problem)
+        w.writerow(["index", *[v.key for v in problem.varies], *figures, "reasons"])
         for r in rows:
             w.writerow([r["index"], *[r["params"][v.key] for v in problem.varies],
-                        *[r.get(k, "") for k in CSV_FIGURES], "; ".join(r["reasons"])])
+                        *[r.get(k, "") for k in figures], "; ".join(r["reasons"])])
 
 
 def as_json(problem, args, result, refined) -> dict:
@@ -166,7 +198,7 @@ def write_outputs(args, problem, result, refined) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hexopt.design.run import CHUNK, run_design, score_repositioning
+    from hexopt.design.run import CHUNK, SERIAL_CHUNK, run_design, score_repositioning
     from hexopt.sweep import sweep_options
 
     problem = build_problem(args)
@@ -175,7 +207,7 @@ def run(args: argparse.Namespace) -> int:
         # the candidates' sweep is the one streamed (and resumed); repositioning the few best is another
         result = run_design(problem, args.samples, args.seed,
                             lambda fn, tasks, what: ex.map(fn, tasks, what=what, **opts.stream_args()),
-                            chunk=args.chunk or CHUNK)
+                            chunk=args.chunk or (SERIAL_CHUNK if problem.leg_kind == SERIAL_3DOF else CHUNK))
         if args.reposition_top:
             score_repositioning(problem, result, args.reposition_top, lambda fn, tasks, what: ex.map(fn, tasks, what=what))
     refined = []

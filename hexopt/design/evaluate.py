@@ -4,6 +4,8 @@ A :class:`Problem` holds the base model file's text, not its path, so a worker o
 machine needs only the package: every candidate is that text with its keys set
 (:func:`hexopt.design.space.apply`), written as TOML and loaded as any model file is — what
 does not load is a rejected candidate with the loader's reason, not an error of the sweep.
+A candidate is scored by its leg kind's figures: :mod:`hexopt.design.score` for rod-linkage
+legs, :mod:`hexopt.design.serial_score` for 3-DOF serial ones.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from hexopt.design import score
 from hexopt.design.space import Vary, apply
 from hexopt.design.toml_out import dumps
 from hexopt.errors import HexoptError, ModelError
+from hexopt.robot.leg_kinds import ROD_LINKAGE_2DOF, SERIAL_3DOF
 from hexopt.robot.model import check_widened_knee_range, model_from_bytes
 
 
@@ -35,6 +38,8 @@ class Problem:
     limits : score.Limits
     headings : int
         Headings of the envelope, evenly spaced over 360°.
+    leg_kind : str
+        The base model's ``[legs] kind``: which figures score a candidate.
     """
 
     base_text: str
@@ -42,6 +47,12 @@ class Problem:
     varies: tuple[Vary, ...]
     limits: score.Limits
     headings: int = 72
+    leg_kind: str = ROD_LINKAGE_2DOF
+
+    @property
+    def joint_word(self) -> str:
+        """What carries the load in the reasons: a knee, or a femur or tibia."""
+        return "a femur or tibia" if self.leg_kind == SERIAL_3DOF else "a knee"
 
     def yaws(self) -> np.ndarray:
         return np.linspace(0.0, 2 * math.pi, self.headings, endpoint=False)
@@ -60,36 +71,38 @@ class Problem:
         return model_from_bytes(self.candidate_text(values).encode(), f"{self.base_path} (candidate)")
 
 
-def violations(row: dict, limits: score.Limits) -> list[str]:
-    """Why a scored candidate is not a valid design (empty: it is)."""
+def violations(row: dict, limits: score.Limits, joint: str = "a knee") -> list[str]:
+    """Why a scored candidate is not a valid design (empty: it is); a limit that is None (of
+    the other leg kind) is not checked, ``joint`` names what carries the load."""
     checks = (
-        (row["transmission_margin_deg"] >= limits.min_transmission_deg,
-         f"transmission angle {row['transmission_margin_deg']:.1f} deg from a dead point "
-         f"(at least {limits.min_transmission_deg:.1f})"),
-        (row["assembly_reach_deg"] >= limits.min_assembly_reach_deg,
-         f"the linkage assembles only {row['assembly_reach_deg']:.2f} deg beyond a knee limit "
-         f"(at least {limits.min_assembly_reach_deg:.1f})"),
-        (row["crank_margin_deg"] >= limits.min_crank_deg,
-         f"the crank comes within {row['crank_margin_deg']:.1f} deg of changing branch past a knee limit "
-         f"(at least {limits.min_crank_deg:.1f})"),
-        (row["stance_load_fraction"] <= limits.max_stance_fraction,
-         f"a knee carries {100 * row['stance_load_fraction']:.0f} % of stall standing "
-         f"(at most {100 * limits.max_stance_fraction:.0f} %)"),
-        (row["lift_load_fraction"] <= limits.max_lift_fraction,
-         f"a knee carries {100 * row['lift_load_fraction']:.0f} % of stall with a leg lifted "
-         f"(at most {100 * limits.max_lift_fraction:.0f} %)"),
-        (row["slope_load_fraction"] <= limits.max_slope_fraction,
-         f"a knee carries {100 * row['slope_load_fraction']:.0f} % of stall levelled on the rated slope "
-         f"(at most {100 * limits.max_slope_fraction:.0f} %)"),
-        (row["stability_margin_mm"] >= limits.min_stability_margin_mm,
-         f"stability margin {row['stability_margin_mm']:.1f} mm at the envelope "
-         f"(at least {limits.min_stability_margin_mm:.1f})"),
-        (row["ground_clearance_mm"] >= limits.min_ground_clearance_mm,
-         f"ground clearance {row['ground_clearance_mm']:.1f} mm (at least {limits.min_ground_clearance_mm:.1f})"),
-        (row["leg_gap_mm"] >= limits.min_leg_gap_mm,
-         f"neighbouring legs {row['leg_gap_mm']:.1f} mm apart (at least {limits.min_leg_gap_mm:.1f})"),
+        (limits.min_transmission_deg, lambda lim: row["transmission_margin_deg"] >= lim,
+         lambda lim: f"transmission angle {row['transmission_margin_deg']:.1f} deg from a dead point "
+                     f"(at least {lim:.1f})"),
+        (limits.min_assembly_reach_deg, lambda lim: row["assembly_reach_deg"] >= lim,
+         lambda lim: f"the linkage assembles only {row['assembly_reach_deg']:.2f} deg beyond a knee limit "
+                     f"(at least {lim:.1f})"),
+        (limits.min_crank_deg, lambda lim: row["crank_margin_deg"] >= lim,
+         lambda lim: f"the crank comes within {row['crank_margin_deg']:.1f} deg of changing branch past a "
+                     f"knee limit (at least {lim:.1f})"),
+        (limits.min_joint_margin_deg, lambda lim: row["joint_margin_deg"] >= lim,
+         lambda lim: f"a stance joint {row['joint_margin_deg']:.1f} deg from its limit (at least {lim:.1f})"),
+        (limits.max_stance_fraction, lambda lim: row["stance_load_fraction"] <= lim,
+         lambda lim: f"{joint} carries {100 * row['stance_load_fraction']:.0f} % of stall standing "
+                     f"(at most {100 * lim:.0f} %)"),
+        (limits.max_lift_fraction, lambda lim: row["lift_load_fraction"] <= lim,
+         lambda lim: f"{joint} carries {100 * row['lift_load_fraction']:.0f} % of stall with a leg lifted "
+                     f"(at most {100 * lim:.0f} %)"),
+        (limits.max_slope_fraction, lambda lim: row["slope_load_fraction"] <= lim,
+         lambda lim: f"{joint} carries {100 * row['slope_load_fraction']:.0f} % of stall levelled on the "
+                     f"rated slope (at most {100 * lim:.0f} %)"),
+        (limits.min_stability_margin_mm, lambda lim: row["stability_margin_mm"] >= lim,
+         lambda lim: f"stability margin {row['stability_margin_mm']:.1f} mm at the envelope (at least {lim:.1f})"),
+        (limits.min_ground_clearance_mm, lambda lim: row["ground_clearance_mm"] >= lim,
+         lambda lim: f"ground clearance {row['ground_clearance_mm']:.1f} mm (at least {lim:.1f})"),
+        (limits.min_leg_gap_mm, lambda lim: row["leg_gap_mm"] >= lim,
+         lambda lim: f"neighbouring legs {row['leg_gap_mm']:.1f} mm apart (at least {lim:.1f})"),
     )
-    return [why for ok, why in checks if not ok]
+    return [why(lim) for lim, ok, why in checks if lim is not None and not ok(lim)]
 
 
 def envelope_of(model, yaws, geometry=None):
@@ -130,16 +143,22 @@ def evaluate(problem: Problem, index: int, values) -> dict:
     """The row of candidate ``index``: its values, ``valid`` and ``reasons``, its figures
     (:mod:`hexopt.design.score`; absent for a candidate that does not load)."""
     row = {"index": int(index), "params": {v.key: float(x) for v, x in zip(problem.varies, values)}}
+    serial = problem.leg_kind == SERIAL_3DOF
     try:
         model = problem.candidate_model(values)
-        row.update(_figures(model, problem.yaws(), problem.limits))
+        if serial:
+            from hexopt.design.serial_score import figures
+
+            row.update(figures(model, problem.yaws()))
+        else:
+            row.update(_figures(model, problem.yaws(), problem.limits))
     except HexoptError as exc:  # a ModelError (does not assemble, limits...) or a failed envelope
         prefix = f"{problem.base_path} (candidate): "
         text = str(exc)
         row.update(valid=False, reasons=[f"does not load: {text[len(prefix):]}" if text.startswith(prefix) else text])
         return row
-    reasons = violations(row, problem.limits)
-    if not reasons:  # the loader's checks once more, past the knee limits (10 ms: valid ones only)
+    reasons = violations(row, problem.limits, problem.joint_word)
+    if not reasons and not serial:  # the loader's checks once more, past the knee limits (10 ms: valid ones only)
         try:
             check_widened_knee_range(model, math.radians(problem.limits.min_assembly_reach_deg))
         except ModelError as exc:

@@ -16,10 +16,14 @@ import numpy as np
 from hexopt.design import space
 from hexopt.design.evaluate import Problem, evaluate, evaluate_chunk
 from hexopt.design.front import OBJECTIVES, best, pareto_front
+from hexopt.robot.leg_kinds import SERIAL_3DOF
 
 #: Candidates scored per sweep task: enough to hide a task's overhead (a Dask task costs about
 #: a millisecond, a candidate about 60 ms), few enough that an interrupted sweep loses little.
 CHUNK = 25
+#: The same for 3-DOF legs: one a task, since a candidate's envelope (bisection with the
+#: levelling NLP at every heading) takes seconds, so every candidate shows and is streamed.
+SERIAL_CHUNK = 1
 
 Sweep = Callable[..., list]
 
@@ -50,22 +54,30 @@ def chunk_tasks(problem: Problem, values: np.ndarray, chunk: int = CHUNK) -> lis
 def run_design(problem: Problem, n: int, seed: int, sweep: Sweep, *, chunk: int = CHUNK) -> DesignResult:
     """Score ``n`` candidates drawn by :func:`hexopt.design.space.samples` (seeded)."""
     values = space.samples(problem.varies, n, seed)
-    chunks = sweep(evaluate_chunk, chunk_tasks(problem, values, chunk), what="chunks")
+    chunks = sweep(evaluate_chunk, chunk_tasks(problem, values, chunk), what="candidates" if chunk == 1 else "chunks")
     rows = sorted((r for c in chunks for r in c), key=lambda r: r["index"])
     base = evaluate(problem, -1, base_values(problem))
     return DesignResult(rows=rows, base=base, front=pareto_front(rows), best=best(rows))
 
 
 def reposition_task(task) -> dict:
-    """A sweep task: ``(problem, index, values)`` → the candidate's envelope with the hips
-    repositioned (:func:`hexopt.levelling.reposition.reposition_envelope`), its minimum in deg."""
-    from hexopt.levelling.reposition import reposition_envelope
-
-    problem, index, values = task
+    """A sweep task: ``(problem, index, values, fixed)`` → the candidate's envelope with the
+    hips repositioned (:func:`hexopt.levelling.reposition.reposition_envelope`), or for 3-DOF
+    legs the feet (:func:`hexopt.levelling.serial_reposition.reposition_envelope`, each heading's
+    search from ``fixed``: the envelope with the feet where they stand, deg), its minimum in deg."""
+    problem, index, values, fixed = task
     model = problem.candidate_model(values)
-    env = reposition_envelope(model, problem.yaws()).envelope
-    return {"index": index, "reposition_min_deg": math.degrees(float(np.min(env.max_inclination))),
-            "reposition_deg": [round(math.degrees(float(x)), 4) for x in env.max_inclination]}
+    if problem.leg_kind == SERIAL_3DOF:
+        from hexopt.levelling import serial_reposition as sr
+
+        moved = sr.reposition_envelope(model, problem.yaws(), below=np.radians(fixed))
+        edge = np.array([r.max_inclination for r in moved])
+    else:
+        from hexopt.levelling.reposition import reposition_envelope
+
+        edge = reposition_envelope(model, problem.yaws()).envelope.max_inclination
+    return {"index": index, "reposition_min_deg": math.degrees(float(np.min(edge))),
+            "reposition_deg": [round(math.degrees(float(x)), 4) for x in edge]}
 
 
 def score_repositioning(problem: Problem, result: DesignResult, top: int, sweep: Sweep) -> list[int]:
@@ -74,8 +86,8 @@ def score_repositioning(problem: Problem, result: DesignResult, top: int, sweep:
     indices."""
     ranked = sorted((i for i, r in enumerate(result.rows) if r["valid"]),
                     key=lambda i: -result.rows[i][OBJECTIVES[0]])[:top]
-    tasks = [(problem, result.rows[i]["index"], [result.rows[i]["params"][v.key] for v in problem.varies])
-             for i in ranked]
+    tasks = [(problem, result.rows[i]["index"], [result.rows[i]["params"][v.key] for v in problem.varies],
+              result.rows[i]["envelope_deg"]) for i in ranked]
     for i, extra in zip(ranked, sweep(reposition_task, tasks, what="repositioned envelopes")):
         result.rows[i].update({k: v for k, v in extra.items() if k != "index"})
     return ranked

@@ -69,20 +69,23 @@ NEIGHBOURS = (("LF", "LM"), ("LM", "LR"), ("RF", "RM"), ("RM", "RR"))
 @dataclass(frozen=True)
 class Limits:
     """What a valid candidate must meet; the defaults come from the base design
-    (:func:`default_limits`)."""
+    (:func:`default_limits`, :func:`hexopt.design.serial_score.default_limits`). A limit of one
+    leg kind only is None on the other's: the rod linkage's transmission, assembly reach and
+    crank, the serial leg's joint-limit margin at stance (deg)."""
 
-    min_transmission_deg: float
-    min_assembly_reach_deg: float
-    min_crank_deg: float
     max_stance_fraction: float
     max_lift_fraction: float
     max_slope_fraction: float
     min_stability_margin_mm: float
     min_ground_clearance_mm: float
     min_leg_gap_mm: float
+    min_transmission_deg: float | None = None
+    min_assembly_reach_deg: float | None = None
+    min_crank_deg: float | None = None
+    min_joint_margin_deg: float | None = None
 
     def as_json(self) -> dict:
-        return {k: round(v, 6) for k, v in asdict(self).items()}
+        return {k: round(v, 6) for k, v in asdict(self).items() if v is not None}
 
 
 def transmission_margin(model) -> float:

@@ -17,6 +17,12 @@ describes one mechanism (docs/design-exploration.md "Ties"):
 - a knee's pulse limits follow its joint limits with the base file's margins in µs.
 
 Keys that are derived (``FD_mm``, ``D_mm``, ``IC_mm``, ``ID_mm``) cannot be varied themselves.
+
+A model with 3-DOF serial legs (``[legs] kind = "serial-3dof"``) varies its own keys
+(``linkage.coxa_mm``, ``linkage.femur_mm``, ``linkage.tibia_mm``, ``legs.mount_mm[0]``,
+``legs.femur_limits_deg[0]``, ``stance.tibia_deg``, ...) with the same rules; it has no linkage
+ties, and its joints' pulse limits follow their joint limits as a knee's do. A key of the other
+leg kind is refused naming the keys this kind varies (:data:`KIND_KEYS`).
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hexopt.errors import HexoptError
+from hexopt.robot.leg_kinds import ROD_LINKAGE_2DOF, SERIAL_3DOF
 
 LEG_NAMES = ("LF", "LM", "LR", "RF", "RM", "RR")
 #: Keys that follow others (the ties above): what to vary instead.
@@ -36,6 +43,18 @@ DERIVED = {"linkage.FD_mm": "linkage.EG_mm (FD follows EG: DFGE is a parallelogr
            "linkage.D_mm": "linkage.E_mm or linkage.foot_angle_deg (D is re-derived on the foot's line)",
            "linkage.IC_mm": "linkage.DC_mm (the rocker keeps its bend)",
            "linkage.ID_mm": "linkage.DC_mm (the rocker keeps its bend)"}
+#: The keys of one leg kind's model files (a leg's name left out: ``legs.hip_mm`` stands for
+#: ``legs.LF.hip_mm`` too): a ``--vary`` naming one on a model of the other kind is refused
+#: with this list of what that model varies instead.
+KIND_KEYS = {
+    ROD_LINKAGE_2DOF: ("linkage.AB_mm", "linkage.BC_mm", "linkage.DC_mm", "linkage.IC_mm", "linkage.ID_mm",
+                       "linkage.FD_mm", "linkage.EG_mm", "linkage.GH_mm", "linkage.D_mm", "linkage.E_mm",
+                       "linkage.foot_angle_deg", "linkage.hip_offset_mm", "legs.hip_mm", "legs.knee_limits_deg",
+                       "legs.hip_limits_deg", "stance.knee_deg", "stance.hip_deg"),
+    SERIAL_3DOF: ("linkage.coxa_mm", "linkage.femur_mm", "linkage.tibia_mm", "linkage.tibia_bend_deg",
+                  "legs.mount_mm", "legs.mount_yaw_deg", "legs.coxa_limits_deg", "legs.femur_limits_deg",
+                  "legs.tibia_limits_deg", "stance.coxa_deg", "stance.femur_deg", "stance.tibia_deg"),
+}
 _KEY = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*)(?:\[(\d+)\])?$")
 
 
@@ -93,9 +112,34 @@ def _current(table: dict, k: str, index: int | None):
     return v[index] if index is not None else v
 
 
+def leg_kind_of(doc: dict) -> str:
+    """The leg kind of the model document ``doc`` (``[legs] kind``, the rod linkage by default)."""
+    legs = doc.get("legs")
+    return legs.get("kind", ROD_LINKAGE_2DOF) if isinstance(legs, dict) else ROD_LINKAGE_2DOF
+
+
+def _generic(path: tuple[str, ...]) -> str:
+    """The path with a leg's name left out (``legs.LF.hip_mm`` → ``legs.hip_mm``), and a per-leg
+    table's leg (``stance.knee_deg.LF`` → ``stance.knee_deg``)."""
+    parts = [p for k, p in enumerate(path) if not (p in LEG_NAMES and k > 0)]
+    return ".".join(parts)
+
+
+def _check_kind(doc: dict, vary: Vary) -> None:
+    """Refuse a key of the other leg kind, naming what this model's kind varies."""
+    kind, generic = leg_kind_of(doc), _generic(vary.path)
+    for other, keys in KIND_KEYS.items():
+        if other != kind and generic in keys and generic not in KIND_KEYS.get(kind, ()):
+            own = ", ".join(KIND_KEYS.get(kind, ()))
+            raise DesignSpaceError(f"--vary {vary.key}: a {other} key, and this model's legs are {kind}"
+                                   + (f" (its keys: {own})" if own else ""))
+
+
 def check(doc: dict, vary: Vary) -> None:
-    """Refuse a varied key the model ``doc`` does not have (or that is derived, or not a number)."""
+    """Refuse a varied key the model ``doc`` does not have (or of the other leg kind, or that
+    is derived, or not a number)."""
     joined = ".".join(vary.path)
+    _check_kind(doc, vary)
     if joined in DERIVED:
         raise DesignSpaceError(f"--vary {vary.key}: a derived key; vary {DERIVED[joined]}")
     targets = _targets(doc, vary.path)

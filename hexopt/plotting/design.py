@@ -9,8 +9,9 @@ import numpy as np
 from matplotlib.figure import Figure
 
 
-def draw_front(ax, result) -> None:
-    """The candidates' envelope minimum against their torque margin, the front and the base."""
+def draw_front(ax, result, envelope: str = "fixed-hip") -> None:
+    """The candidates' envelope minimum against their torque margin, the front and the base
+    (``envelope``: which envelope, for the axis: ``"fixed-feet"`` for 3-DOF legs)."""
     rows = result.rows
     ok = [r for r in rows if r.get("valid")]
     bad = [r for r in rows if not r.get("valid") and "envelope_min_deg" in r]
@@ -27,7 +28,7 @@ def draw_front(ax, result) -> None:
     b = result.base
     ax.plot([100 * b["torque_margin"]], [b["envelope_min_deg"]], "k*", ms=12, label="base design")
     ax.set_xlabel("torque margin at stance (% of stall left)")
-    ax.set_ylabel("fixed-hip envelope minimum (deg)")
+    ax.set_ylabel(f"{envelope} envelope minimum (deg)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
 
@@ -53,7 +54,7 @@ def plot_design(problem, result, path: str, refined=()) -> None:
     """Write the two panels of the module doc to ``path`` (PNG)."""
     fig = Figure(figsize=(12, 5), dpi=110)
     a, b = fig.subplots(1, 2)
-    draw_front(a, result)
+    draw_front(a, result, "fixed-feet" if problem.leg_kind == "serial-3dof" else "fixed-hip")
     draw_envelopes(b, problem, result, list(refined))
     from pathlib import Path
     import textwrap

@@ -5,9 +5,12 @@ interruption giving what an uninterrupted one gives."""
 from __future__ import annotations
 
 import json
+import math
+
+import numpy as np
 import pytest
 
-from conftest import MODEL_PATH
+from conftest import MODEL_PATH, ROOT
 from hexopt.cli import main
 from hexopt.robot.model import load_model
 
@@ -78,9 +81,45 @@ def test_an_interrupted_sweep_resumes_to_the_same_result(tmp_path, capsys):
     assert a["candidates"] == b["candidates"] and a["front"] == b["front"] and a["best"] == b["best"]
 
 
-def test_a_3dof_model_is_refused_in_one_line(capsys):
-    from conftest import ROOT
+FREENOVE = str(ROOT / "models" / "freenove_big_hexapod.toml")
+SERIAL_SMALL = [FREENOVE, "--vary", "linkage.femur_mm=80:100", "--vary", "linkage.tibia_mm=100:120",
+                "--samples", "2", "--headings", "4", "--jobs", "1"]
 
-    assert main(["design", str(ROOT / "models" / "freenove_big_hexapod.toml"), "--vary", "linkage.femur_mm=80:100"]) == 2
+
+@pytest.mark.parametrize("model, argv, says", [
+    (FREENOVE, ["--vary", "linkage.AB_mm=20:28"], "--vary linkage.AB_mm: a rod-linkage-2dof key"),
+    (str(MODEL_PATH), ["--vary", "linkage.tibia_mm=100:120"], "--vary linkage.tibia_mm: a serial-3dof key"),
+    (FREENOVE, ["--vary", "linkage.femur_mm=80:100", "--min-crank-deg", "4"], "--min-crank-deg: a limit of rod-linkage-2dof legs"),
+    (str(MODEL_PATH), ["--vary", "linkage.EG_mm=44:58", "--min-joint-margin-deg", "4"],
+     "--min-joint-margin-deg: a limit of serial-3dof legs"),
+    (FREENOVE, ["--vary", "linkage.femur_mm=80:100", "--optimise"], "--optimise: the refinement NLP is the rod linkage's"),
+])
+def test_a_key_or_flag_of_the_other_leg_kind_is_one_error_line(model, argv, says, capsys):
+    assert main(["design", model, *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "serial-3dof legs: not yet supported by hexopt design" in err[0]
+    assert len(err) == 1 and err[0].startswith("error:") and says in err[0], err
+
+
+@pytest.mark.slow
+def test_a_3dof_design_writes_a_model_whose_envelope_is_the_candidates(tmp_path, capsys):
+    """Two candidates through the sweep executor, one a streamed task; the model written loads,
+    has the candidate's lengths, and its own 3-DOF envelope is the candidate's."""
+    from hexopt.levelling.serial_envelope import serial_envelope
+
+    out, best, stream = tmp_path / "d.json", tmp_path / "best.toml", tmp_path / "s.jsonl"
+    csv = tmp_path / "d.csv"
+    code = main(["design", *SERIAL_SMALL, "--json", str(out), "--csv", str(csv), "--write-model", str(best),
+                 "--stream", str(stream)])
+    printed = capsys.readouterr().out
+    data = json.loads(out.read_text())
+    assert code == 0 and data["best"] is not None, printed
+    assert len(stream.read_text().splitlines()) == 1 + 2  # the header and a line a candidate
+    assert "candidates: 2 (2 keys" in printed and "joint_margin_deg" in csv.read_text().splitlines()[0]
+    assert data["limits"]["min_joint_margin_deg"] == 5.0 and "min_crank_deg" not in data["limits"]
+    row = data["candidates"][data["best"]]
+    model = load_model(best)
+    assert model.leg_kind == "serial-3dof" and model.name == "best"
+    assert 1e3 * model.leg("RR").links.tibia == pytest.approx(row["params"]["linkage.tibia_mm"])
+    rows = serial_envelope(model, np.radians([0.0, 90.0, 180.0, 270.0]))
+    assert [round(math.degrees(r.max_inclination), 4) for r in rows] == row["envelope_deg"]
+    assert row["stability_margin_mm"] == pytest.approx(1e3 * min(r.stability_margin for r in rows))

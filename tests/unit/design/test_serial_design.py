@@ -1,0 +1,121 @@
+"""Design exploration of a 3-DOF model: its keys and their ties, its figures against
+independent answers (the torques by virtual work over finite differences, the loads by least
+squares, the model file's own numbers); a candidate's envelope against the 3-DOF envelope of
+its written model file: tests/unit/cli/test_design_cli.py."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+from hexopt.design import serial_score as ss
+from hexopt.design import space
+from hexopt.design.evaluate import Problem, evaluate
+from hexopt.design.run import base_values
+from hexopt.robot import serial_leg as sl
+from hexopt.robot.leg_kinds import SERIAL_3DOF
+from hexopt.robot.model import load_model
+
+FREENOVE = ROOT / "models" / "freenove_big_hexapod.toml"
+DOC = tomllib.loads(FREENOVE.read_text())
+
+
+def problem(texts, headings=4):
+    base = load_model(FREENOVE)
+    return Problem(FREENOVE.read_text(), str(FREENOVE), tuple(space.parse_vary(t) for t in texts),
+                   ss.default_limits(base), headings=headings, leg_kind=SERIAL_3DOF)
+
+
+@pytest.mark.parametrize("key, says", [
+    ("linkage.AB_mm=20:28", "a rod-linkage-2dof key, and this model's legs are serial-3dof"),
+    ("legs.knee_limits_deg[0]=30:40", "a rod-linkage-2dof key"),
+    ("legs.LF.hip_mm[0]=100:140", "a rod-linkage-2dof key"),
+    ("legs.mount_mm[1]=50:90", "the legs' values differ"),
+])
+def test_a_key_of_the_other_kind_or_a_bad_one_is_refused(key, says):
+    with pytest.raises(space.DesignSpaceError, match=says) as exc:
+        space.check(DOC, space.parse_vary(key))
+    assert "linkage.femur_mm" in str(exc.value) or "differ" in says  # names what to vary instead
+
+
+def test_a_3dof_key_on_a_rod_linkage_model_is_refused():
+    paper = tomllib.loads((ROOT / "models" / "paper_hexapod.toml").read_text())
+    with pytest.raises(space.DesignSpaceError, match="linkage.femur_mm: a serial-3dof key"):
+        space.check(paper, space.parse_vary("linkage.femur_mm=80:100"))
+
+
+def test_a_joint_limit_carries_its_pulse_limits_with_the_files_margin():
+    """The file keeps 50 us beyond each joint limit (its comments): LF's femur (direction -1,
+    1750 us at 0 deg, 572.958 us/rad) from -50 to 80 deg is 2250..950 us, so 900..2300 us."""
+    varies = (space.parse_vary("legs.femur_limits_deg[0]=-55:-45"),)
+    for v in varies:
+        space.check(DOC, v)
+    doc = space.apply(DOC, varies, [-50.0])
+    lf, rf = doc["legs"]["LF"], doc["legs"]["RF"]
+    assert lf["femur_limits_deg"] == [-50.0, 80.0] and rf["femur_limits_deg"] == [-50.0, 80.0]
+    assert (lf["femur_servo"]["min_us"], lf["femur_servo"]["max_us"]) == pytest.approx((900.0, 2300.0), abs=0.01)
+    assert (rf["femur_servo"]["min_us"], rf["femur_servo"]["max_us"]) == pytest.approx((1200.0, 2600.0), abs=0.01)
+
+
+def test_mount_positions_keep_their_mirror_signs():
+    varies = (space.parse_vary("legs.mount_mm[0]=60:90"),)
+    doc = space.apply(DOC, varies, [80.0])
+    assert [doc["legs"][n]["mount_mm"][0] for n in space.LEG_NAMES] == [80.0, 0.0, -80.0, 80.0, 0.0, -80.0]
+
+
+def test_the_leg_chain_ends_at_the_foot():
+    m = load_model(FREENOVE)
+    for q in ((0.1, 0.3, 1.7), (-0.3, -0.5, 0.9)):
+        for name in m.leg_names:
+            assert ss.leg_chain(m.leg(name), q)[-1] == pytest.approx(sl.foot_position(m.leg(name), q), abs=1e-12)
+
+
+def test_the_stance_torques_are_the_virtual_work_of_the_least_squares_loads():
+    """Standing level, each foot's load along z is the minimum-norm solution of the three
+    equilibrium equations (least squares here), and a joint's torque is that force's work per
+    radian of the joint (finite differences of the foot, not the Jacobian)."""
+    m = load_model(FREENOVE)
+    q = ss.stance_joints(m)
+    feet = ss.stance_feet(m, q)
+    weight = m.body_mass * 9.80665
+    a = np.vstack([np.ones(6), feet[:, 0] - m.com[0], feet[:, 1] - m.com[1]])
+    loads = np.linalg.lstsq(a, [weight, 0.0, 0.0], rcond=None)[0]
+    h = 1e-6
+    expected = np.zeros((6, 3))
+    for i, name in enumerate(m.leg_names):
+        for j in range(3):
+            dq = np.zeros(3)
+            dq[j] = h
+            d = (sl.foot_position(m.leg(name), q[i] + dq) - sl.foot_position(m.leg(name), q[i] - dq)) / (2 * h)
+            expected[i, j] = loads[i] * d[2]
+    got = ss.support_torques(m, q, np.array([0.0, 0.0, 1.0]), np.ones(6, bool))
+    assert got == pytest.approx(expected, abs=1e-6)
+    six, lift = ss.load_fractions(m, q)
+    assert six == pytest.approx(np.max(np.abs(expected[:, 1:])) / m.stall_torque, abs=1e-6)
+    assert lift > six  # five feet carry what six did
+
+
+def test_the_base_design_scores_as_the_freenove_robot():
+    """Its stance from the file: coxa 0 within +-25 deg (25 deg of margin); body 40 mm high over
+    feet 77.5 mm below the mounts (57.5 mm of clearance)."""
+    p = problem(["linkage.femur_mm=80:100"])
+    row = evaluate(p, -1, base_values(p))
+    assert row["valid"], row["reasons"]
+    assert row["joint_margin_deg"] == pytest.approx(25.0, abs=1e-9)
+    assert row["ground_clearance_mm"] == pytest.approx(57.5, abs=0.1)
+    for key in ("transmission_margin_deg", "assembly_reach_deg", "crank_margin_deg"):
+        assert key not in row  # the rod linkage's figures only
+
+
+def test_a_stance_joint_too_near_its_limit_is_a_reason():
+    """A femur limit of 18 deg under a 20 deg stance femur does not load; 22 deg leaves 2 deg."""
+    p = problem(["legs.femur_limits_deg[1]=15:30"])
+    row = evaluate(p, 0, [22.0])
+    assert row["joint_margin_deg"] == pytest.approx(2.0, abs=1e-9)
+    assert not row["valid"] and any("stance joint 2.0 deg from its limit" in r for r in row["reasons"])
+    row = evaluate(p, 1, [18.0])
+    assert not row["valid"] and row["reasons"][0].startswith("does not load")
