@@ -30,16 +30,18 @@ def problem(texts, headings=4):
                    ss.default_limits(base), headings=headings, leg_kind=SERIAL_3DOF)
 
 
-@pytest.mark.parametrize("key, says", [
-    ("linkage.AB_mm=20:28", "a rod-linkage-2dof key, and this model's legs are serial-3dof"),
-    ("legs.knee_limits_deg[0]=30:40", "a rod-linkage-2dof key"),
-    ("legs.LF.hip_mm[0]=100:140", "a rod-linkage-2dof key"),
-    ("legs.mount_mm[1]=50:90", "the legs' values differ"),
-])
-def test_a_key_of_the_other_kind_or_a_bad_one_is_refused(key, says):
-    with pytest.raises(space.DesignSpaceError, match=says) as exc:
+@pytest.mark.parametrize("key", ["linkage.AB_mm=20:28", "legs.knee_limits_deg[0]=30:40", "legs.LF.hip_mm[0]=100:140",
+                                 "stance.knee_deg=50:70"])
+def test_a_key_of_the_rod_linkage_is_refused_naming_what_to_vary(key):
+    with pytest.raises(space.DesignSpaceError, match="a rod-linkage-2dof key, and this model's legs are serial-3dof") as exc:
         space.check(DOC, space.parse_vary(key))
-    assert "linkage.femur_mm" in str(exc.value) or "differ" in says  # names what to vary instead
+    assert "linkage.femur_mm" in str(exc.value) and "legs.femur_limits_deg" in str(exc.value)
+
+
+def test_mounts_that_differ_in_magnitude_are_varied_a_leg_at_a_time():
+    with pytest.raises(space.DesignSpaceError, match="the legs' values differ"):
+        space.check(DOC, space.parse_vary("legs.mount_mm[1]=50:90"))
+    space.check(DOC, space.parse_vary("legs.LF.mount_mm[1]=50:90"))
 
 
 def test_a_3dof_key_on_a_rod_linkage_model_is_refused():
@@ -119,3 +121,17 @@ def test_a_stance_joint_too_near_its_limit_is_a_reason():
     assert not row["valid"] and any("stance joint 2.0 deg from its limit" in r for r in row["reasons"])
     row = evaluate(p, 1, [18.0])
     assert not row["valid"] and row["reasons"][0].startswith("does not load")
+
+
+@pytest.mark.slow
+def test_repositioning_the_feet_levels_at_least_the_fixed_feet_edge():
+    """--reposition-top on 3-DOF legs: the feet placed on the slope first (the search starts at
+    the fixed-feet edge, so it can only be at or above it): on the Freenove robot 1 to 2.6 deg more."""
+    from hexopt.design.run import reposition_task
+
+    p = problem(["linkage.femur_mm=80:100"])
+    row = evaluate(p, 0, [90.0])
+    moved = reposition_task((p, 0, [90.0], row["envelope_deg"]))
+    gain = np.array(moved["reposition_deg"]) - np.array(row["envelope_deg"])
+    assert np.all(gain >= 0.5) and np.all(gain <= 3.0), gain
+    assert moved["reposition_min_deg"] == pytest.approx(min(moved["reposition_deg"]), abs=1e-3)
