@@ -5,7 +5,9 @@ A probe turns one leg's femur by a small step down and then up from where it sta
 other seventeen joints where they are, and compares the body's turn between the two with the
 turn predicted between them. The femur because it carries the foot's height (on the Freenove
 robot's stance 2° of femur is 3.6 mm of foot height; the tibia's turn moves the foot mostly
-outward, the coxa's sideways: turns of the body too small to judge, or none). Down and up,
+outward, the coxa's sideways: turns of the body too small to judge, or none; a tibia turned
+far enough to lift the corner pushes its foot along the ground, and the verdict is noise:
+``python -m hexopt.bench.joint_probe``, docs/faults.md). Down and up,
 judged on the pair, because six feet on stiff servos stand statically indeterminate: a foot
 pushed down and back does not leave the body where it was (on the as-drawn twin at 38° the
 previous leg's return left up to 0.25° of turn, the size of a probe's own), so each leg is
@@ -28,19 +30,20 @@ from hexopt.levelling.serial_path import feet_of
 from hexopt.robot import tilt
 
 
-def probe_pose(model, joints, leg: int, femur_step: float) -> tuple[np.ndarray, np.ndarray]:
-    """The joints (6, 3), rad, with leg ``leg``'s femur turned by ``femur_step`` rad (the rest as
-    in ``joints``), and how far that moves its foot (3,), m, body frame."""
+def probe_pose(model, joints, leg: int, step: float, joint: str = "femur") -> tuple[np.ndarray, np.ndarray]:
+    """The joints (6, 3), rad, with leg ``leg``'s ``joint`` (a name of ``model.joint_names``)
+    turned by ``step`` rad (the rest as in ``joints``), and how far that moves its foot (3,), m,
+    body frame."""
     q = np.array(joints, float)
     before = feet_of(model, q)[leg]
-    q[leg, model.joint_names.index("femur")] += femur_step
+    q[leg, model.joint_names.index(joint)] += step
     return q, feet_of(model, q)[leg] - before
 
 
-def down_step(model, joints, leg: int, step: float) -> float:
-    """``step`` (> 0, rad) signed so that the femur's turn moves leg ``leg``'s foot down
+def down_step(model, joints, leg: int, step: float, joint: str = "femur") -> float:
+    """``step`` (> 0, rad) signed so that ``joint``'s turn moves leg ``leg``'s foot down
     (body z)."""
-    _, moved = probe_pose(model, joints, leg, step)
+    _, moved = probe_pose(model, joints, leg, step, joint)
     return float(step if moved[2] < 0 else -step)
 
 

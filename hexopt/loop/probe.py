@@ -20,12 +20,14 @@ body's turn missing are probed first, then those the most level pose moves most
 
 A 3-DOF robot's legs are probed by :func:`probe_legs`: each femur down and up, judged on the
 pair (:mod:`hexopt.levelling.serial_probe` says why), the same rows and thresholds, a budget of
-:data:`SERIAL_GIVE_UP_BUDGET_S`.
+:data:`SERIAL_GIVE_UP_BUDGET_S`; one joint's pair is measured by :func:`probe_pair` (also any
+joint's, for ``python -m hexopt.bench.joint_probe``).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -207,12 +209,12 @@ def probe_legs(session, up_body, t_decided: float, order=None,
         for k, i in enumerate(order):
             t0 = session.now()
             if t0 - t_decided + longest > budget - GIVE_UP_RESERVE_S:
-                _send_joints(session, base, "the pose before the probes")
+                send_joints(session, base, "the pose before the probes")
                 return [f"{names[j]}.femur" for j in order[k:]]
             tried = _probe_leg(session, i, base, up_body)
             longest = max(longest, session.now() - t0)
             if tried:
-                _send_joints(session, base, "the pose before the probes")
+                send_joints(session, base, "the pose before the probes")
                 step, along, size, fraction = tried
                 raise BodyResponseError(
                     f"the body did not respond as commanded: probing the joints before giving "
@@ -220,57 +222,97 @@ def probe_legs(session, up_body, t_decided: float, order=None,
                     f"{math.degrees(along):+.3f} deg between them of the {math.degrees(size):.3f} deg "
                     f"predicted ({100 * fraction:.0f} %): a stalled or unpowered servo, a foot off "
                     f"the ground or a leg that slipped (the robot does not stand as the model says)")
-        _send_joints(session, base, "the pose before the probes")
+        send_joints(session, base, "the pose before the probes")
     except NotStillError as exc:
         raise ImuError(f"probing the joints: the body did not come to rest ({exc})") from None
     return []
 
 
 def _probe_leg(session, i: int, base, up0):
-    """Probe leg ``i``'s femur down and up (the other joints at ``base``; an end outside a
-    joint's or a pulse's limits is ``base`` itself, not sent past them): None when the body
-    followed (or the prediction is too small to judge, or neither end is within the limits),
-    else (the two steps rad, turn along rad, predicted rad, fraction)."""
+    """Probe leg ``i``'s femur down and up (:func:`probe_pair`): None when the body followed
+    (or the prediction is too small to judge, or neither end is within the limits), else (the
+    two steps rad, turn along rad, predicted rad, fraction)."""
+    pair = probe_pair(session, i, base, up0)
+    if pair is None or pair.size < PROBE_MIN_SIGMAS * pair.stderr or pair.fraction >= PROBE_FRACTION:
+        return None
+    return pair.steps, pair.along, pair.size, pair.fraction
+
+
+@dataclass(frozen=True)
+class PairProbe:
+    """One joint's two probes (:func:`probe_pair`) and the body's turn between them.
+
+    Attributes
+    ----------
+    leg, joint : str
+        What was turned (``"RR"``, ``"tibia"``).
+    steps : (float, float)
+        Its two steps from the pose held, rad (0: that end outside a limit, not sent).
+    foot_z : (float, float)
+        How far each step moves its foot along body z, m (the model's kinematics).
+    along, size, fraction : float
+        The body's measured turn between the two along the predicted one, rad; the predicted
+        turn's size, rad; the fraction made (:func:`hexopt.levelling.serial_probe.turn_along`).
+    stderr : float
+        The standard error of the difference of the two measurements, rad.
+    """
+
+    leg: str
+    joint: str
+    steps: tuple
+    foot_z: tuple
+    along: float
+    size: float
+    fraction: float
+    stderr: float
+
+
+def probe_pair(session, i: int, base, up0, joint: str = "femur", step: float = PROBE_RAD):
+    """Turn leg ``i``'s ``joint`` by ``step`` (rad) the way that moves its foot down, then the
+    other way, from ``base`` (6, 3) rad (the other joints there; an end outside a joint's or a
+    pulse's limits is ``base`` itself, not sent past them), measure the body after each and
+    log one ``probe`` row: the :class:`PairProbe`, or None when neither end is within the
+    limits. ``up0``: gravity-up at ``base``, body frame. No verdict: :func:`probe_legs`
+    judges the femurs' (the servos are left at the second end: the caller commands the next
+    pose)."""
     from hexopt.levelling import serial_probe as sp
     from hexopt.servo.errors import ServoLimitError
 
     model, meter = session.model, session.meter
     name = model.leg_names[i]
-    down = sp.down_step(model, base, i, PROBE_RAD)
+    down = sp.down_step(model, base, i, step, joint)
     ends = []
-    for step in (down, -down):  # the foot down (it lifts the body's corner), then up
-        probe, moved = sp.probe_pose(model, base, i, step)
+    for s in (down, -down):  # the foot down (it lifts the body's corner), then up
+        probe, moved = sp.probe_pose(model, base, i, s, joint)
         try:
             session.servo_map.check(joints={j: probe[:, k] for k, j in enumerate(model.joint_names)})
         except ServoLimitError:
-            probe, moved, step = base, np.zeros(3), 0.0
-        ends.append((step, probe, moved))
-    if all(step == 0.0 for step, _, _ in ends):
+            probe, moved, s = base, np.zeros(3), 0.0
+        ends.append((s, probe, moved))
+    if all(s == 0.0 for s, _, _ in ends):
         return None
     measured = []
-    for step, probe, _ in ends:
-        _send_joints(session, probe, f"probe: {name}.femur by {math.degrees(step):+.1f} deg")
+    for s, probe, _ in ends:
+        send_joints(session, probe, f"probe: {name}.{joint} by {math.degrees(s):+.1f} deg")
         meter.settle(PROBE_SETTLE_RAD_S)
         measured.append(meter.look(PROBE_SAMPLES, session.config.still_timeout, "probing the joints"))
     (a, qa, ma), (b, qb, mb) = ends
     along, size, fraction = sp.turn_along(measured[0].up_body, measured[1].up_body,
                                           sp.predicted_up(model, base, qa, up0), sp.predicted_up(model, base, qb, up0))
-    session.recorder.event("probe", f"{name}.femur by {_steps((a, b))} (its foot {ma[2] * 1e3:+.1f} and "
+    session.recorder.event("probe", f"{name}.{joint} by {_steps((a, b))} (its foot {ma[2] * 1e3:+.1f} and "
                                     f"{mb[2] * 1e3:+.1f} mm along body z): the body turned "
                                     f"{math.degrees(along):+.3f} deg between them of the "
                                     f"{math.degrees(size):.3f} deg predicted ({100 * fraction:.0f} %)")
-    stderr = math.hypot(measured[0].stderr_rad, measured[1].stderr_rad)
-    if size < PROBE_MIN_SIGMAS * stderr or fraction >= PROBE_FRACTION:
-        return None
-    return (a, b), along, size, fraction
+    return PairProbe(name, joint, (a, b), (float(ma[2]), float(mb[2])), along, size, fraction,
+                     math.hypot(measured[0].stderr_rad, measured[1].stderr_rad))
 
 
 def _steps(steps) -> str:
-    """"-2.0 deg and +2.0 deg" of a probe's two femur steps, rad."""
+    """"-2.0 deg and +2.0 deg" of a probe's two steps, rad."""
     return " and ".join(f"{math.degrees(s):+.1f} deg" for s in steps)
 
 
-def _send_joints(session, q, what: str) -> None:
+def send_joints(session, q, what: str) -> None:
     """Command the joints ``q`` (6, 3) rad in one move (limits checked: ServoLimitError sends
     nothing), wait for the servos, log it as a ``command`` row and re-sync: a probe's move is a
     few degrees of one leg, no body path."""

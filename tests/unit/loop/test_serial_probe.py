@@ -58,6 +58,25 @@ def test_a_probe_turns_one_femur_and_its_foot_goes_down(freenove, stance, leg):
     assert back[2] > 2.5e-3
 
 
+@pytest.mark.parametrize("leg", range(6))
+def test_a_tibia_turns_its_foot_mostly_along_the_ground(freenove, stance, leg):
+    """The tibia's probe pose turns the tibia alone, and at the Freenove stance (femur 20 deg up,
+    tibia flexed 100 deg: the tibia 80 deg below horizontal) moves its foot along body z by
+    the closed form's L3 (sin(a - c - d) - sin(a - c)), a sixth of the femur's, the rest of its
+    move along the ground: why the probes turn femurs (docs/levelling.md)."""
+    step = math.radians(2.0)
+    q, moved = sp.probe_pose(freenove, stance, leg, step, "tibia")
+    tibia = freenove.joint_names.index("tibia")
+    changed = q - stance
+    assert changed[leg, tibia] == pytest.approx(step) and np.count_nonzero(changed) == 1
+    links = freenove.legs[leg].links
+    elevation = stance[leg, 1] - stance[leg, 2]
+    assert moved[2] == pytest.approx(links.tibia * (math.sin(elevation - step) - math.sin(elevation)), rel=1e-6)
+    _, femur = sp.probe_pose(freenove, stance, leg, step, "femur")
+    assert abs(moved[2]) < abs(femur[2]) / 5 and abs(moved[2]) < 0.2 * np.linalg.norm(moved[:2])
+    assert sp.down_step(freenove, stance, leg, step, "tibia") == step  # short of vertical: folding it lowers the foot
+
+
 @pytest.mark.parametrize("up_deg,azimuth", [(0.0, 0.0), (10.0, 30.0), (25.0, 200.0)])
 def test_the_prediction_is_the_rigid_fit_of_the_feet(freenove, stance, up_deg, azimuth):
     """The feet's plane (the prediction) against the plant's Kabsch fit of the feet, from the
