@@ -84,7 +84,9 @@ SERIAL_MODELS = {"maestro": "models/freenove_big_hexapod.toml", "pca9685": "mode
 #: body-response check can see it. Measured at build seed 0, seed 0: servo-stall jams RR.tibia
 #: 1.6 deg short of its first step, done at 0.17 deg of true tilt, a foot slipped 19 mm;
 #: pca9685-stuck holds RR.tibia's pulse, done at 0.16 deg, 23 mm (without a fault 0.5 and
-#: 0.4 mm). Only a probe of each joint could tell. Anything else from these rows fails the test.
+#: 0.4 mm). No check the IMU judges can tell: the tibia, near vertical there, moves its foot along
+#: the ground, and a tibia probe drags healthy feet as far with verdicts that are noise
+#: (docs/faults.md, "A jammed tibia"). Anything else from these rows fails the test.
 SERIAL_AS_BUILT_UNDETECTED = {"servo-stall", "pca9685-stuck"}
 _FAULT_OUTCOME = {"exit 2", "outcome fault", "message names the part", "one error: line", "log has a fault row"}
 
