@@ -209,7 +209,8 @@ def main(argv=None) -> int:
             paths = calibrate_builds(ex, [(model, s) for s in seeds])
         refused = [(s, p) for s, p in zip(seeds, paths) if p.startswith("error:")]
         if refused:
-            raise HexoptError(f"build seed {refused[0][0]}'s calibration: {refused[0][1].removeprefix('error:').strip()}")
+            seed, why = refused[0]
+            raise HexoptError(f"build seed {seed}'s calibration: {why.removeprefix('error:').strip()}")
         results = [run_build(model, p, s, joint, steps, args.fault) for s, p in zip(seeds, paths)]
         print(table(model, joint, results))
         if args.json:
