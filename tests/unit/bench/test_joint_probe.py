@@ -50,3 +50,15 @@ def test_bad_input_is_one_error_line(argv, says, capsys, monkeypatch):
     assert jp.main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ") and says in err[0], err
+
+
+def test_a_refused_calibration_is_one_error_line(capsys, monkeypatch):
+    import hexopt.bench.twin_job as tj
+
+    monkeypatch.chdir(ROOT)
+    monkeypatch.setattr(tj, "calibrate_builds", lambda ex, robots: ["error: the fit's residual is too large"
+                                                                    for _ in robots])
+    monkeypatch.setattr(jp, "run_build", lambda *a, **k: pytest.fail("a twin ran without a calibration"))
+    assert jp.main(["--build-seeds", "2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: build seed 2's calibration: the fit's residual is too large"]
