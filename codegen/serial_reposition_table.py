@@ -3,8 +3,8 @@ stand to level each slope, written ahead of time.
 
 ``hexopt level --reposition`` on the robot (no CasADi) picks its placement from this table
 (:mod:`hexopt.levelling.serial_plan_table`); the 3-DOF repositioning NLP
-(:mod:`hexopt.levelling.serial_reposition`) is solved here over the grid (about a minute for
-72 headings of the Freenove robot). The manifest lists the file (``reposition_table``: name,
+(:mod:`hexopt.levelling.serial_reposition`) is solved here over the grid (36 headings and 36
+inclinations of the Freenove robot: some 1,500 IPOPT solves of 10-20 ms). The manifest lists the file (``reposition_table``: name,
 SHA-256, format, grid); the table carries the model file's SHA-256, its format and its leg kind
 itself, which the robot checks.
 """

@@ -46,8 +46,11 @@ FORMAT = 1
 #: The table's file name in the build directory, and the leg kind it is for.
 FILE_NAME = "serial_reposition.npz"
 PROBLEM = "serial-3dof"
-#: Grid spacing the codegen step uses, rad.
-YAW_STEP = math.radians(5.0)
+#: Grid spacing the codegen step uses, rad. 10° of heading (half the 2-DOF table's 5°, half its
+#: build time): at 20 random slopes within 1.5° of the Freenove robot's repositioned edge, the
+#: placement chosen from the 10° grid levelled every one by IPOPT with the feet fixed, as the 5°
+#: grid's did (docs/stepping.md).
+YAW_STEP = math.radians(10.0)
 INCLINATION_STEP = math.radians(1.0)
 #: Beyond a heading's edge the placement is the one this far below it, rad (as the 2-DOF
 #: table's: a little joint travel left for the slope's measurement error).
