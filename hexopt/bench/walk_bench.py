@@ -224,7 +224,9 @@ def plan_walks(robots_arg: str, cases_arg: str | None, model_paths) -> Plan:
         models[path] = (m.name, m.leg_kind)
     not_run = {name: {c[0]: f"{kind} legs walk on one plane, not a ramp (hexopt walk refuses --terrain ramp)"
                       for c in cases if c[4] == "ramp"} for name, kind in models.values() if kind == SERIAL_3DOF}
-    walks = [(c, path) for path, (name, _) in models.items() for c in cases if c[0] not in not_run.get(name, {})]
+    # case by case, the models in turn: with two workers each model's walk of a case runs beside
+    # the other's, so the tick costs (wall clock) meet the same load on the machine
+    walks = [(c, path) for c in cases for path, (name, _) in models.items() if c[0] not in not_run.get(name, {})]
     return Plan(robots, walks, models, {n: w for n, w in not_run.items() if w})
 
 

@@ -47,6 +47,8 @@ def test_with_two_models_each_walks_the_shared_cases_and_3dof_legs_no_ramp():
     on = {p: [c[0] for c, path in plan.walks if path == p] for p in (ROD, SERIAL)}
     assert on[ROD] == shared
     assert on[SERIAL] == [c for c in shared if not c.startswith("ramp")]
+    # case by case, the models in turn (two workers: each case's walks beside each other)
+    assert [(c[0], path) for c, path in plan.walks[:3]] == [("up", ROD), ("up", SERIAL), ("across", ROD)]
     assert set(plan.not_run) == {"freenove_big_hexapod"}
     assert set(plan.not_run["freenove_big_hexapod"]) == {"ramp", "ramp across"}
 
