@@ -37,7 +37,7 @@ _LIMIT_FLAGS = (("min_transmission_deg", "least distance of the transmission ang
 _KIND_FLAGS = {"min_transmission_deg": ROD_LINKAGE_2DOF, "min_assembly_reach_deg": ROD_LINKAGE_2DOF,
                "min_crank_deg": ROD_LINKAGE_2DOF, "min_joint_margin_deg": SERIAL_3DOF}
 #: Headings of each envelope by leg kind: a 3-DOF heading is a bisection with the levelling NLP
-#: (about 0.35 s), a rod-linkage one part of a closed form over every heading at once.
+#: (about 0.4 s of a core), a rod-linkage one part of a closed form over every heading at once.
 DEFAULT_HEADINGS = {ROD_LINKAGE_2DOF: 72, SERIAL_3DOF: 24}
 
 

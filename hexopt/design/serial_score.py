@@ -48,8 +48,9 @@ from hexopt.robot.serial_statics import joint_torques_expr
 MIN_JOINT_MARGIN_DEG = 5.0
 #: Points along each of a leg's three segments for the leg gap.
 _GAP_SAMPLES = 20
-#: The row keys a 3-DOF candidate has (besides ``envelope_deg``), in the CSV's order.
-FIGURES = ("envelope_min_deg", "envelope_mean_deg", "envelope_min_yaw_deg", "binding", "torque_margin",
+#: The row keys of a 3-DOF candidate's CSV line, in order (``envelope_deg`` per heading is in
+#: the JSON only), as :data:`hexopt.cli.design.CSV_FIGURES` but the linkage's three.
+FIGURES = ("valid", "envelope_min_deg", "envelope_mean_deg", "envelope_min_yaw_deg", "binding", "torque_margin",
            "stance_load_fraction", "lift_load_fraction", "slope_load_fraction", "stability_margin_mm",
            "stance_stability_margin_mm", "joint_margin_deg", "ground_clearance_mm", "leg_gap_mm",
            "reposition_min_deg")

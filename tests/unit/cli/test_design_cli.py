@@ -114,7 +114,9 @@ def test_a_3dof_design_writes_a_model_whose_envelope_is_the_candidates(tmp_path,
     data = json.loads(out.read_text())
     assert code == 0 and data["best"] is not None, printed
     assert len(stream.read_text().splitlines()) == 1 + 2  # the header and a line a candidate
-    assert "candidates: 2 (2 keys" in printed and "joint_margin_deg" in csv.read_text().splitlines()[0]
+    assert "candidates: 2 (2 keys" in printed
+    header = csv.read_text().splitlines()[0].split(",")
+    assert header[3:5] == ["valid", "envelope_min_deg"] and "joint_margin_deg" in header and "crank_margin_deg" not in header
     assert data["limits"]["min_joint_margin_deg"] == 5.0 and "min_crank_deg" not in data["limits"]
     row = data["candidates"][data["best"]]
     model = load_model(best)
