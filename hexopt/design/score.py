@@ -1,5 +1,6 @@
-"""Scoring one candidate design: does it load, does it meet what a real leg needs, and how
-steep a slope does it level (docs/design-exploration.md "What a candidate is scored on").
+"""Scoring one candidate design with rod-linkage legs: does it load, does it meet what a real
+leg needs, and how steep a slope does it level (docs/design-exploration.md "What a candidate is
+scored on"; 3-DOF legs: :mod:`hexopt.design.serial_score`).
 
 Figures, all of the robot in its ``[stance]`` unless said otherwise:
 
