@@ -40,6 +40,14 @@ SERIAL_METHOD = ("reversal at two headings with the body on a stand, then on the
                  "lowered, tilted and shifted over them and each leg lifted in turn; nonlinear least squares "
                  "on the model's serial kinematics with compliant joints, the feet's height and the femurs' "
                  "and tibias' lengths, the plate's tilt and the accelerometer's tilt sensitivity")
+#: The 3-DOF robot's :data:`METHOD` on PCA9685 boards, whose clocks the fit finds: no leg lifted
+#: to be measured on five feet, every foot set down anew after each move
+#: (:class:`hexopt.calibration.procedure._SerialPoses`).
+SERIAL_CLOCK_METHOD = ("reversal at two headings with the body on a stand, then on the feet with the body raised, "
+                       "lowered, tilted and shifted over them, each foot lifted and set down again after every "
+                       "move; nonlinear least squares on the model's serial kinematics with compliant joints, "
+                       "the feet's height and the femurs' and tibias' lengths, the plate's tilt, the "
+                       "accelerometer's tilt sensitivity and each PCA9685 board's clock")
 #: Position error at which an analog servo's amplifier reaches full drive, rad: its closed-loop
 #: stiffness at the shaft is the stall torque over it (the model's ``[servos] stall_torque_Nm``:
 #: 0.294 N·m for the HS-311 class, 2.7 N·m/rad; 0.755 N·m for the HS-645MG, 6.9 N·m/rad). The
@@ -104,7 +112,9 @@ def layout(model):
 
 def method_of(model) -> str:
     """What the calibration of ``model``'s leg kind does (the file's ``method``)."""
-    return SERIAL_METHOD if layout(model) is so else METHOD
+    if layout(model) is not so:
+        return METHOD
+    return SERIAL_CLOCK_METHOD if ob.clock_boards(model) else SERIAL_METHOD
 
 
 def default_prior_sigma(model) -> np.ndarray:

@@ -355,6 +355,14 @@ class _SerialPoses:
         self.joints = sp.stance_joints(cal.model)  # held now; the robot starts at its stance
         self.at = (np.eye(3), np.zeros(3))         # the body now, in the stance's frame
         self.lifted = None                         # the leg in the air now, if any
+        #: Re-seat the feet after each body move (:meth:`_reseat`): on PCA9685 boards, whose
+        #: clocks, until calibrated, turn every joint on a board by up to 9° (5 % of a 1750 µs
+        #: neutral pulse), so the joints' real moves differ from the plan's and the feet,
+        #: held by friction, are dragged 1-2 mm at each move; the strain tilts the body in a
+        #: way the measurement model (feet where the joints put them) does not describe.
+        from hexopt.calibration.observation import clock_boards
+
+        self.reseat = bool(clock_boards(cal.model))
 
     @staticmethod
     def plan(limits) -> list:
@@ -376,11 +384,28 @@ class _SerialPoses:
             self.lifted = None
         if approach:
             self._path(pose.rotation, pose.position - [0.0, 0.0, sp.APPROACH_M], arrive=False)
-        self._path(pose.rotation, pose.position, arrive=pose.lifted is None)
+        self._path(pose.rotation, pose.position, arrive=pose.lifted is None and not self.reseat)
+        if self.reseat and pose.lifted is None:
+            self._reseat()
         if pose.lifted is not None:
             self._send(sp.lift_path(self.cal.limits, self.joints, pose.lifted, sp.LIFT_M, MAX_JOINT_STEP_RAD),
                        arrive=True)
             self.lifted = pose.lifted
+
+    def _reseat(self) -> None:
+        """Lift each foot in turn :data:`~hexopt.calibration.serial_plan.RESEAT_M` and put it
+        back where the joints put it: the body's move dragged the feet (:attr:`reseat`), and a
+        foot set down anew stands where its leg's joints really put it, strain-free."""
+        from hexopt.levelling.serial_path import MAX_JOINT_STEP_RAD
+
+        limits, check = self.cal.limits, lambda q: self.cal.servo_map.check(joints=self._by_joint(q))
+        for leg in range(len(limits.legs)):
+            up = sp.lift_path(limits, self.joints, leg, sp.RESEAT_M, MAX_JOINT_STEP_RAD)
+            down = sp.lift_path(limits, up[-1], leg, -sp.RESEAT_M, MAX_JOINT_STEP_RAD)
+            for q in up + down:
+                check(q)
+            self._send(up, arrive=False)
+            self._send(down, arrive=leg == len(limits.legs) - 1)
 
     def _path(self, rotation, position, arrive: bool) -> None:
         from hexopt.levelling.serial_path import body_path

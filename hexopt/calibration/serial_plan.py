@@ -52,6 +52,9 @@ LIFTED_POSES = ((0, 0, 0, 0, 0), (0, 0, 0, 0, 1), (0, 0, 0, 0, -1))
 CLOCK_LIFTED_POSES = ()
 #: How far a lifted foot is raised, m.
 LIFT_M = 0.03
+#: How far each foot is raised to re-seat it after a body move (on PCA9685 boards), m: clear of
+#: the floor with the other five feet's sag and the floor's unevenness.
+RESEAT_M = 0.01
 #: Tilt unit, rad (the rod-linkage plan's: :data:`hexopt.calibration.plan.TILT`).
 TILT = math.radians(1.5)
 #: Shift unit, m: 15 mm moves the reference robot's femur levers on the foot's height by about

@@ -229,3 +229,49 @@ def test_a_fit_its_model_does_not_describe_writes_nothing(model, tmp_path):
     with pytest.raises(es.CalibrationError, match=r"does not describe this robot: its fit leaves \d+\.\d sigma"):
         _fit_and_write(model, Recording(measurements=bad, temperatures_c=[25.0]), args)
     assert not (tmp_path / "cal.toml").exists()
+
+
+class _Recorder:
+    """The calibrator's part :class:`~hexopt.calibration.procedure._SerialPoses` talks to, keeping
+    every pose (6, 3) rad it is sent instead of moving servos."""
+
+    def __init__(self, model):
+        from hexopt.servo import ServoMap
+
+        self.model = self.limits = model
+        self.servo_map = ServoMap(model)
+        self.settle_s = 1.0
+        self.sent = []
+
+    def _move_to(self, targets, settle_s):
+        self.sent.append((targets, settle_s))
+
+
+@pytest.mark.parametrize("path, reseats", [(FREENOVE, False), ("models/freenove_big_hexapod_pca9685.toml", True)])
+def test_on_pca9685_boards_every_foot_is_set_down_anew_after_each_move(path, reseats):
+    """After the body reaches a pose, each foot in turn goes :data:`RESEAT_M` straight up and
+    back down (on PCA9685 boards only), one leg off the ground at a time; the pose the
+    measurement is taken in is the plan's, and only its last move waits the settle time."""
+    from hexopt.calibration.procedure import _SerialPoses
+
+    model = load_model(path)
+    cal = _Recorder(model)
+    poser = _SerialPoses(cal)
+    seen = []
+    poser._send = lambda steps, arrive: (seen.append((np.array(steps), arrive)), setattr(poser, "joints", steps[-1]))
+    pose = sp.plan(model, lifted_poses=())[11]  # shifted along body x
+    poser.go(pose)
+    assert poser.reseat is reseats
+    body_moves = 2  # the approach from below, then the pose
+    assert len(seen) == body_moves + (2 * len(model.legs) if reseats else 0)
+    np.testing.assert_allclose(poser.joints, pose.joints, atol=1e-9)
+    assert [arrive for _, arrive in seen] == [False] * (len(seen) - 1) + [True]
+    ground = feet_of(model, pose.joints)
+    for k, (steps, _) in enumerate(seen[body_moves:]):
+        leg, up = divmod(k, 2)
+        for q in steps:
+            f = feet_of(model, q)
+            np.testing.assert_allclose(np.delete(f, leg, axis=0), np.delete(ground, leg, axis=0), atol=1e-9)
+            assert -1e-9 <= f[leg, 2] - ground[leg, 2] <= sp.RESEAT_M + 1e-9
+        height = feet_of(model, steps[-1])[leg, 2] - ground[leg, 2]
+        assert height == pytest.approx(sp.RESEAT_M if up == 0 else 0.0, abs=1e-9)
