@@ -28,6 +28,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from hexopt.errors import HexoptError
+from hexopt.loop.level_job import AroundLevel
 
 DEFAULT_MODEL = "models/freenove_big_hexapod.toml"
 DEFAULT_STEPS_DEG = (2.0, 5.0, 8.0)
@@ -58,7 +59,7 @@ class BuildResult:
     rounds: list = field(default_factory=list)
 
 
-class LevelThenProbe:
+class LevelThenProbe(AroundLevel):
     """The levelling job, then, when it ends "done", a round of :func:`probe_pair` of ``joint``
     on every leg for each of ``steps`` (rad) from the levelled pose, the pose commanded back
     after each round; ``slip`` and ``true_tilt`` are the twin's (foot slip m, body tilt deg)."""
@@ -86,14 +87,6 @@ class LevelThenProbe:
             self.rounds.append(ProbeRound(math.degrees(step), [None if p is None else asdict(p) for p in pairs],
                                           before * 1e3, self.slip() * 1e3))
 
-    def iterations(self) -> int:
-        return self.level.iterations()
-
-    def interrupted(self, session) -> bool:
-        return self.level.interrupted(session)
-
-    def finish(self, session, summary) -> None:
-        self.level.finish(session, summary)
 
 
 def run_build(model, calibration_path: str, build_seed: int, joint: str, steps_deg, fault=None) -> BuildResult:

@@ -162,3 +162,29 @@ class LevelJob:
         """The hold's figures, when it held."""
         if self.hold is not None and self.hold.t0 is not None:
             self.hold.figures(summary)
+
+
+class AroundLevel:
+    """The job protocol of a job that does its own work before or after levelling and levels
+    with the :class:`LevelJob` in ``self.level`` (the feet stepped first, probes after): the
+    runner's questions — the hold, the leveller, the iterations, an interruption, the summary's
+    finish — answered by that job."""
+
+    level: LevelJob
+
+    @property
+    def hold(self):
+        return self.level.hold
+
+    @property
+    def leveller(self):
+        return self.level.leveller
+
+    def iterations(self) -> int:
+        return self.level.iterations()
+
+    def interrupted(self, session) -> bool:
+        return self.level.interrupted(session)
+
+    def finish(self, session, summary) -> None:
+        self.level.finish(session, summary)

@@ -36,7 +36,7 @@ import numpy as np
 from hexopt.levelling.ground import estimate_ground
 from hexopt.robot import kinematics as kin
 from hexopt.robot import tilt
-from hexopt.loop.level_job import LevelJob
+from hexopt.loop.level_job import AroundLevel, LevelJob
 from hexopt.loop.session import Session
 from hexopt.runner import Runner, SessionFront
 from hexopt.stepping.order import legs_to_move, plan_order
@@ -104,7 +104,7 @@ def table_plan(table, mode: str = "margin") -> Callable:
     return plan
 
 
-class RepositionJob:
+class RepositionJob(AroundLevel):
     """Reposition the feet by steps (module doc), then level.
 
     Parameters
@@ -128,23 +128,6 @@ class RepositionJob:
         self.plan = plan or nlp_plan()
         self.stepper = Stepper(session, step_config, feet=feet)
         session.summary.steps = 0
-
-    @property
-    def hold(self):
-        return self.level.hold
-
-    @property
-    def leveller(self):
-        return self.level.leveller
-
-    def iterations(self) -> int:
-        return self.level.iterations()
-
-    def interrupted(self, session) -> bool:
-        return self.level.interrupted(session)
-
-    def finish(self, session, summary) -> None:
-        self.level.finish(session, summary)
 
     def run(self, session) -> None:
         self._reposition(session)

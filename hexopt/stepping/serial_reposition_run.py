@@ -36,7 +36,7 @@ import numpy as np
 from hexopt.levelling.ground import ground_from_normal
 from hexopt.levelling.serial_path import feet_of
 from hexopt.levelling.serial_placement import levels, on_ground
-from hexopt.loop.level_job import LevelJob
+from hexopt.loop.level_job import AroundLevel, LevelJob
 from hexopt.loop.session import Session
 from hexopt.robot import tilt
 from hexopt.runner import Runner, SessionFront
@@ -95,7 +95,7 @@ def serial_table_plan(table) -> Callable:
     return plan
 
 
-class SerialRepositionJob:
+class SerialRepositionJob(AroundLevel):
     """Reposition a 3-DOF robot's feet by steps (module doc), then level.
 
     Parameters
@@ -113,23 +113,6 @@ class SerialRepositionJob:
         self.plan = plan or serial_nlp_plan()
         self.feet = feet
         session.summary.steps = 0
-
-    @property
-    def hold(self):
-        return self.level.hold
-
-    @property
-    def leveller(self):
-        return self.level.leveller
-
-    def iterations(self) -> int:
-        return self.level.iterations()
-
-    def interrupted(self, session) -> bool:
-        return self.level.interrupted(session)
-
-    def finish(self, session, summary) -> None:
-        self.level.finish(session, summary)
 
     def run(self, session) -> None:
         self._reposition(session)
