@@ -138,6 +138,22 @@ def read_table(path: str | Path, model: "Model") -> PlanTable:
     path = Path(path)
     remedy = (f"rebuild it: `python -m hexopt.codegen {model.path} -o {path.parent}` (or `make solver`; "
               f"on the robot: copy {path.parent} from the build machine)")
+    return read_npz_table(path, model, PlanTable, FORMAT, None, remedy, "hips")
+
+
+def read_npz_table(path: Path, model: "Model", table_cls, fmt: int, problem: str | None, remedy: str,
+                   what: str):
+    """A table written ahead of time by the codegen step (``np.savez``: a ``format``, with
+    ``problem`` the legs' kind it is for, and each field of the dataclass ``table_cls``, the
+    first the format), checked as the robot must before it acts on it: present, readable, this
+    format (and kind), every field there, made from ``model``'s file (its sha256). ``what`` the
+    table's plans, named in the stale line ("hips", "feet").
+
+    Raises
+    ------
+    hexopt.RuntimeLibraryError
+        One line naming the file, what is wrong and ``remedy``.
+    """
     if not path.is_file():
         raise RuntimeLibraryError(f"hexopt level --reposition: {path} is missing; {remedy}")
     try:
@@ -145,20 +161,23 @@ def read_table(path: str | Path, model: "Model") -> PlanTable:
             data = {k: z[k] for k in z.files}
     except (OSError, ValueError, EOFError) as exc:
         raise RuntimeLibraryError(f"{path} is unreadable ({exc}); {remedy}") from None
-    got = data.get("format")
-    if got is None or got.shape != () or int(got) != FORMAT:
-        raise RuntimeLibraryError(f"{path} has format {None if got is None else got.tolist()!r}, this "
-                                  f"hexopt reads {FORMAT}; {remedy}")
-    names = [f.name for f in fields(PlanTable)]
+    got, kind = data.get("format"), data.get("problem")
+    if (got is None or got.shape != () or int(got) != fmt
+            or (problem is not None and (kind is None or str(kind) != problem))):
+        legs = "" if problem is None else f" for {None if kind is None else str(kind)!r} legs"
+        reads = f"{fmt}" if problem is None else f"{fmt} for {problem!r}"
+        raise RuntimeLibraryError(f"{path} has format {None if got is None else got.tolist()!r}{legs}, this "
+                                  f"hexopt reads {reads}; {remedy}")
+    names = [f.name for f in fields(table_cls)]
     missing = [n for n in names if n not in data]
     if missing:
         raise RuntimeLibraryError(f"{path} lacks {', '.join(missing)}; {remedy}")
     stamp = str(data["model_sha256"])
     if stamp != model.sha256:
         raise RuntimeLibraryError(f"{path} was made from another model file (sha256 {stamp[:12]}...) "
-                                  f"than {model.path} (sha256 {model.sha256[:12]}...): its hips would "
+                                  f"than {model.path} (sha256 {model.sha256[:12]}...): its {what} would "
                                   f"level another robot; {remedy}")
-    return PlanTable(**{n: data[n] for n in names[1:]}, model_sha256=stamp)
+    return table_cls(**{n: data[n] for n in names[1:]}, model_sha256=stamp)
 
 
 def levels(model: "Model", knees, hips, inclination: float, yaw: float) -> bool:

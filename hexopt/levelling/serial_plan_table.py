@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from hexopt.errors import RuntimeLibraryError
+from hexopt.levelling.plan_table import read_npz_table
 from hexopt.levelling.serial_placement import Placement, levels, on_ground
 
 if TYPE_CHECKING:
@@ -158,28 +158,7 @@ def read_table(path: str | Path, model: "Model") -> FeetTable:
     path = Path(path)
     remedy = (f"rebuild it: `python -m hexopt.codegen {model.path} -o {path.parent}` (on the robot: "
               f"copy {path.parent} from the build machine)")
-    if not path.is_file():
-        raise RuntimeLibraryError(f"hexopt level --reposition: {path} is missing; {remedy}")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError) as exc:
-        raise RuntimeLibraryError(f"{path} is unreadable ({exc}); {remedy}") from None
-    got, kind = data.get("format"), data.get("problem")
-    if got is None or got.shape != () or int(got) != FORMAT or kind is None or str(kind) != PROBLEM:
-        raise RuntimeLibraryError(f"{path} has format {None if got is None else got.tolist()!r} for "
-                                  f"{None if kind is None else str(kind)!r} legs, this hexopt reads "
-                                  f"{FORMAT} for {PROBLEM!r}; {remedy}")
-    names = [f.name for f in fields(FeetTable)]
-    missing = [n for n in names if n not in data]
-    if missing:
-        raise RuntimeLibraryError(f"{path} lacks {', '.join(missing)}; {remedy}")
-    stamp = str(data["model_sha256"])
-    if stamp != model.sha256:
-        raise RuntimeLibraryError(f"{path} was made from another model file (sha256 {stamp[:12]}...) "
-                                  f"than {model.path} (sha256 {model.sha256[:12]}...): its feet would "
-                                  f"level another robot; {remedy}")
-    return FeetTable(**{n: data[n] for n in names[1:]}, model_sha256=stamp)
+    return read_npz_table(path, model, FeetTable, FORMAT, PROBLEM, remedy, "feet")
 
 
 def candidates(table: FeetTable, inclination: float, yaw: float) -> list[tuple[np.ndarray, str]]:
