@@ -53,13 +53,14 @@ def count_size(model) -> dict:
         ``model``'s servos are not on PCA9685 boards, or its legs are not serial 3-DOF.
     """
     from hexopt.robot.leg_kinds import SERIAL_3DOF
+    from hexopt.robot.serial_leg import stance_joints
     from hexopt.robot.servo import pca9685_prescale, pwm_count_us
 
     c = model.controller
     if c.kind != "pca9685" or model.leg_kind != SERIAL_3DOF:
         raise HexoptError(f"{model.path}: count_size needs a serial-3dof model on PCA9685 boards")
     count_us = pwm_count_us(pca9685_prescale(c.oscillator_hz, c.frequency_hz), c.oscillator_hz)
-    q0 = np.array([leg.stance for leg in model.legs], float)
+    q0 = stance_joints(model)
     n0 = _normal(model, q0)
     step = np.array([[count_us / s.us_per_rad for s in leg.servos] for leg in model.legs])
     tilt = {}

@@ -11,6 +11,7 @@ import numpy as np
 
 from hexopt.levelling import serial_problem as sp
 from hexopt.robot import serial_leg as sl
+from hexopt.robot.serial_leg import stance_joints
 from hexopt.robot import tilt
 
 #: Inclinations of the problems "within the envelope" (the Freenove envelope starts at 26.5°)
@@ -19,11 +20,6 @@ WITHIN = (0.0, math.radians(20.0))
 BEYOND = (math.radians(36.0), math.radians(42.0))
 
 Case = tuple[np.ndarray, np.ndarray]  # joints (6, 3) rad, up (3,) body frame
-
-
-def stance_joints(model) -> np.ndarray:
-    """The model's ``[stance]`` joints, (6, 3) rad."""
-    return np.array([model.leg(n).stance for n in model.leg_names])
 
 
 def slope_cases(model, n: int, seed: int, inclinations: tuple[float, float] = WITHIN) -> list[Case]:

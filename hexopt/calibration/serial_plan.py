@@ -27,6 +27,7 @@ import numpy as np
 from hexopt.errors import UnreachableError
 from hexopt.levelling.serial_path import feet_of
 from hexopt.robot import serial_leg as sl
+from hexopt.robot.serial_leg import stance_joints
 from hexopt.robot import tilt
 
 #: The planned body poses over the stance's feet: (tilt about body x, about body y, in units of
@@ -86,11 +87,6 @@ class SerialPose:
     def is_level_reference(self) -> bool:
         """A level pose on six feet (no tilt, no sideways shift): measured longer."""
         return self.lifted is None and self.tilt_xy == (0.0, 0.0) and not np.any(self.position[:2])
-
-
-def stance_joints(model) -> np.ndarray:
-    """The model's ``[stance]`` (6, 3), rad."""
-    return np.array([leg.stance for leg in model.legs], float)
 
 
 def joints_at(model, feet, rotation, position) -> np.ndarray:

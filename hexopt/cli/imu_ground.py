@@ -74,7 +74,9 @@ def pose_of(model, angles: dict) -> tuple:
 def stance_pose(model) -> tuple:
     """The model's ``[stance]`` as :func:`ground_text`'s pose."""
     if _serial(model):
-        return (np.array([leg.stance for leg in model.legs], float),)
+        from hexopt.robot.serial_leg import stance_joints
+
+        return (stance_joints(model),)
     return model.stance()
 
 

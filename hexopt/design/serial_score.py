@@ -38,8 +38,9 @@ import numpy as np
 
 from hexopt.design.score import MAX_SLOPE_FRACTION, NEIGHBOURS, Limits, rated_headings
 from hexopt.levelling import serial_problem as sp
-from hexopt.robot import serial_leg as sl
+from hexopt.levelling.serial_path import feet_of
 from hexopt.robot import statics
+from hexopt.robot.serial_leg import stance_joints
 from hexopt.robot.serial_statics import joint_torques_expr
 
 #: The default least distance of a stance joint from its limits, deg [assumed]: the twin's
@@ -55,16 +56,6 @@ FIGURES = ("valid", "envelope_min_deg", "envelope_mean_deg", "envelope_min_yaw_d
            "stance_stability_margin_mm", "joint_margin_deg", "ground_clearance_mm", "leg_gap_mm",
            "reposition_min_deg")
 _UP = np.array([0.0, 0.0, 1.0])
-
-
-def stance_joints(model) -> np.ndarray:
-    """The stance's joints, (6, 3) rad, ``model.leg_names`` order."""
-    return np.array([model.leg(n).stance for n in model.leg_names])
-
-
-def stance_feet(model, joints) -> np.ndarray:
-    """The feet of ``joints`` (6, 3) rad in the body frame, (6, 3) m."""
-    return np.array([sl.foot_position(model.leg(n), q) for n, q in zip(model.leg_names, joints)])
 
 
 def joint_margin(model, joints) -> float:
@@ -87,7 +78,7 @@ def torque_fraction(model, joints, up, torques) -> float:
 def support_torques(model, joints, up, mask) -> np.ndarray:
     """Each leg's joint torques J(q)ᵀ f (6, 3) N·m with the feet of ``mask`` on the ground
     (the others' zero), their loads along ``up`` (body frame) by the unilateral rule."""
-    feet = stance_feet(model, joints)
+    feet = feet_of(model, joints)
     loads = np.zeros(len(joints))
     loads[mask] = statics.vertical_loads(feet[mask], model.com, up, statics.robot_weight(model))
     unit = np.asarray(up, float) / np.linalg.norm(up)
@@ -156,7 +147,7 @@ def stance_figures(model) -> dict:
     from hexopt.levelling.stability import support_margin
 
     joints = stance_joints(model)
-    feet = stance_feet(model, joints)
+    feet = feet_of(model, joints)
     six, lift = load_fractions(model, joints)
     return {"joint_margin": joint_margin(model, joints), "stance_load_fraction": six, "lift_load_fraction": lift,
             "stance_stability_margin": support_margin(feet, model.com, _UP, model.leg_names).margin,

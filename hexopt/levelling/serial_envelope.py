@@ -51,7 +51,7 @@ class SerialEnvelopeRow:
 def stance_up(model: "Model", inclination: float, yaw: float) -> tuple[np.ndarray, np.ndarray]:
     """(joints (6, 3) rad, gravity-up in the body frame) of the robot in its ``[stance]`` on a
     plain slope of ``inclination`` at ``yaw`` (rad): what each bisection step solves."""
-    joints = np.array([model.leg(n).stance for n in model.leg_names])
+    joints = sl.stance_joints(model)
     feet = np.array([sl.foot_position(model.leg(n), q) for n, q in zip(model.leg_names, joints)])
     return joints, tilt.up_on_slope(inclination, yaw, tilt.fit_plane(feet)[0])
 

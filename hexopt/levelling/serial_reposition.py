@@ -210,7 +210,7 @@ def params(inclination: float, yaw: float, *, min_clearance: float = sp.DEFAULT_
 
 def stance_start(model: "Model", prm) -> np.ndarray:
     """The decision vector of the model's ``[stance]``, d its feet's mean offset on the slope."""
-    q = np.array([model.leg(n).stance for n in model.leg_names], dtype=float).ravel()
+    q = sl.stance_joints(model).ravel()
     x = np.concatenate([q, [0.0, 0.0]])
     pose, _, normal = standing_pose(model, list(x), list(prm))
     x[RX_D] = float(np.mean([dot3(normal, f) for f in pose.feet]))

@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from hexopt.loop.probe import GIVE_UP_BUDGET_S, SERIAL_GIVE_UP_BUDGET_S
+from hexopt.robot import serial_leg as sl
 from hexopt.robot.leg_kinds import SERIAL_3DOF
 
 
@@ -131,7 +132,7 @@ class SerialMoves(RodLinkageMoves):
     @staticmethod
     def stance(model) -> dict:
         """The ledger's start pose: ``{"joints": (6, 3)}``."""
-        return {"joints": np.array([leg.stance for leg in model.legs])}
+        return {"joints": sl.stance_joints(model)}
 
     def solve(self, model, joints, up, target_up=None):
         """The run's solve, refused below the stability margin before anything moves (the NLP

@@ -49,7 +49,7 @@ def draw_side(ax, leg, n_poses: int = 5) -> None:
 
 def draw_top(ax, model) -> None:
     """The body from above: each leg at the stance, mount to foot, and its coxa's range."""
-    q = np.array([leg.stance for leg in model.legs], float)
+    q = sl.stance_joints(model)
     feet = feet_of(model, q) * 1e3
     for leg, foot, row in zip(model.legs, feet, q):
         m = np.array(leg.mount_position) * 1e3
@@ -82,7 +82,7 @@ def serial_reach_report(model) -> str:
     """Text: per leg the femur-to-foot span its links allow, and the stance's foot (body
     frame) with its height below the mount."""
     lines = [f"{model.name}: 3-DOF legs, femur joint to foot between the straight and the folded leg"]
-    q = np.array([leg.stance for leg in model.legs], float)
+    q = sl.stance_joints(model)
     feet = feet_of(model, q)
     for leg, foot in zip(model.legs, feet):
         lo, hi = sl.reach_interval(leg.links)

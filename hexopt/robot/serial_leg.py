@@ -230,6 +230,12 @@ def foot_position(leg: SerialLeg, q) -> np.ndarray:
     return foot_position_expr(leg.links, leg.mount_position, leg.mount_yaw, *q)
 
 
+def stance_joints(model) -> np.ndarray:
+    """A 3-DOF model's ``[stance]``: (coxa, femur, tibia) per leg, (6, 3) rad, ``model.legs``
+    order."""
+    return np.array([leg.stance for leg in model.legs], float)
+
+
 def jacobian(leg: SerialLeg, q):
     """:func:`jacobian_expr` of ``leg`` at ``q``, (3, 3) m/rad."""
     return jacobian_expr(leg.links, leg.mount_yaw, *q)

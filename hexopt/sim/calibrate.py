@@ -41,7 +41,7 @@ def stance_feet(model) -> np.ndarray:
     from hexopt.robot.leg_kinds import SERIAL_3DOF
 
     if getattr(model, "leg_kind", None) == SERIAL_3DOF:
-        from hexopt.calibration.serial_plan import stance_joints
+        from hexopt.robot.serial_leg import stance_joints
         from hexopt.levelling.serial_path import feet_of
 
         return feet_of(model, stance_joints(model))

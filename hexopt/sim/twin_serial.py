@@ -27,6 +27,7 @@ import numpy as np
 
 from hexopt.emulators.maestro_settings import (HOME_IGNORE, ChannelSettings, MaestroSettings,
                                                channel_limits_covering)
+from hexopt.robot import serial_leg as sl
 from hexopt.sim import mjcf_serial
 from hexopt.sim.twin import Twin
 from hexopt.sim.twin_servos import SerialServoDrive
@@ -64,7 +65,7 @@ class SerialTwin(Twin):
     def _stance_pose(self, stance):
         """The (6, 3) joints to start at, rad."""
         if stance is None:
-            return np.array([leg.stance for leg in self.model.legs], float)
+            return sl.stance_joints(self.model)
         return np.asarray(stance, float).reshape(len(self.model.legs), 3).copy()
 
     def _servo_angles(self, pose):

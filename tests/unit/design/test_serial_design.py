@@ -16,6 +16,7 @@ from hexopt.design import serial_score as ss
 from hexopt.design import space
 from hexopt.design.evaluate import Problem, evaluate
 from hexopt.design.run import base_values
+from hexopt.levelling.serial_path import feet_of
 from hexopt.robot import serial_leg as sl
 from hexopt.robot.leg_kinds import SERIAL_3DOF
 from hexopt.robot.model import load_model
@@ -81,8 +82,8 @@ def test_the_stance_torques_are_the_virtual_work_of_the_least_squares_loads():
     equilibrium equations (least squares here), and a joint's torque is that force's work per
     radian of the joint (finite differences of the foot, not the Jacobian)."""
     m = load_model(FREENOVE)
-    q = ss.stance_joints(m)
-    feet = ss.stance_feet(m, q)
+    q = sl.stance_joints(m)
+    feet = feet_of(m, q)
     weight = m.body_mass * 9.80665
     a = np.vstack([np.ones(6), feet[:, 0] - m.com[0], feet[:, 1] - m.com[1]])
     loads = np.linalg.lstsq(a, [weight, 0.0, 0.0], rcond=None)[0]
