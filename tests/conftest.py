@@ -70,6 +70,15 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(name)
 
 
+def current_build(model_path):
+    """(model, its build directory in build/), the compiled solver current there: the fault
+    matrix's :func:`~hexopt.bench.fault_matrix.ensure_solver`, which locks the check and the
+    build against the session's other workers."""
+    from hexopt.bench.fault_matrix import ensure_solver
+
+    return ensure_solver(model_path)
+
+
 @pytest.fixture(scope="session")
 def model():
     """The paper's robot, loaded once."""
@@ -83,34 +92,14 @@ def pca9685_model():
     """The paper's robot on a PCA9685 (models/paper_hexapod_pca9685.toml), with its compiled
     solver current in build/ (``make test`` builds only the default model's: built now if
     stale, for every test that levels it)."""
-    from hexopt.codegen.manifest import stale_reasons
-    from hexopt.compiled.runtime import default_build_dir
-    from hexopt.robot.model import load_model
-
-    m = load_model(ROOT / "models" / "paper_hexapod_pca9685.toml")
-    out = default_build_dir(m)
-    if stale_reasons(out, m):
-        from hexopt.codegen.build import build
-
-        build(m.path, out, target="native")
-    return m
+    return current_build(ROOT / "models" / "paper_hexapod_pca9685.toml")[0]
 
 
 @pytest.fixture(scope="session")
 def freenove_build():
     """The Freenove 3-DOF robot (models/freenove_big_hexapod.toml) and the directory of its
     compiled level phase, current in build/ (built now, native only, if stale)."""
-    from hexopt.codegen.manifest import stale_reasons
-    from hexopt.compiled.runtime import default_build_dir
-    from hexopt.robot.model import load_model
-
-    m = load_model(ROOT / "models" / "freenove_big_hexapod.toml")
-    out = default_build_dir(m)
-    if stale_reasons(out, m):
-        from hexopt.codegen.build import build
-
-        build(m.path, out, target="native")
-    return m, out
+    return current_build(ROOT / "models" / "freenove_big_hexapod.toml")
 
 
 @pytest.fixture(scope="session")
@@ -118,17 +107,7 @@ def freenove_pca9685_build():
     """The Freenove 3-DOF robot on its two PCA9685 boards
     (models/freenove_big_hexapod_pca9685.toml), its compiled level phase current in build/
     (built now, native only, if stale)."""
-    from hexopt.codegen.manifest import stale_reasons
-    from hexopt.compiled.runtime import default_build_dir
-    from hexopt.robot.model import load_model
-
-    m = load_model(ROOT / "models" / "freenove_big_hexapod_pca9685.toml")
-    out = default_build_dir(m)
-    if stale_reasons(out, m):
-        from hexopt.codegen.build import build
-
-        build(m.path, out, target="native")
-    return m
+    return current_build(ROOT / "models" / "freenove_big_hexapod_pca9685.toml")[0]
 
 
 @pytest.fixture(scope="session")

@@ -274,19 +274,28 @@ def fault_runs(names, robots=ROBOTS, leg_kinds=LEG_KINDS) -> list:
             if robot in fault_robots(n, leg_kind=kind) for c in row_controllers(n, kind)]
 
 
-def ensure_solver(model_path) -> None:
+def ensure_solver(model_path):
     """The compiled solver of ``model_path`` current in its default build directory (built
-    now, native only, when stale: ``make solver`` builds only the default model's)."""
+    now, native only, when stale: ``make solver`` builds only the default model's); returns
+    (the model, that directory). Sweep workers share build/, so the check and the build hold a
+    lock beside the directory: a worker that finds another building waits, then finds it
+    current, rather than reading a manifest being rewritten."""
+    import fcntl
+
     from hexopt.codegen.manifest import stale_reasons
     from hexopt.compiled.runtime import default_build_dir
     from hexopt.robot.model import load_model
 
     m = load_model(model_path)
     out = default_build_dir(m)
-    if stale_reasons(out, m):
-        from hexopt.codegen.build import build
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(out.parent / f".{out.name}.build-lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if stale_reasons(out, m):
+            from hexopt.codegen.build import build
 
-        build(m.path, out, target="native")
+            build(m.path, out, target="native")
+    return m, out
 
 
 def run_fault_row(name: str, robot: str = "ideal", workdir=None, *, calibration=None,
