@@ -184,6 +184,34 @@ class AsBuiltSpec:
         data sheet gives no tolerance; boards are reported up to ±5 % off (PX4's driver: 1570 µs
         emitted for 1500 µs; Adafruit: 24.06-25.0 MHz measured), docs/pca9685.md "The clock and
         the pulse limits", :data:`hexopt.robot.servo.PCA9685_OSCILLATOR_TOLERANCE`.
+
+    The validation family's figures (:data:`VALIDATION`; zero in the standard family, whose
+    robots the calibration's observation model describes term for term). Each is something the
+    fit does not model, so that the calibration is judged on robots outside its own family:
+
+    deadband_spread_us : float
+        ±, each servo's own dead band about ``deadband_us``, µs, drawn per servo. [assumed]
+        3 µs: dead bands uniform in 2–8 µs (analog servos of one type differ by their
+        amplifier's comparator threshold; the model file gives one figure).
+    fourbar_mismatch_mm : float
+        ±, each rod-linkage leg's FD − EG, mm: the four-bar D-E-G-F is no longer a
+        parallelogram and the foot bar turns as the thigh does; the twin builds the linkage as
+        a closed loop. [assumed] 1.5 mm (hand-drilled links). The model file keeps FD = EG.
+    floor_unevenness_mm : float
+        ±, the floor's height under each foot about its plane, mm, drawn per run (the slope's
+        floor and the calibration's). [assumed] 2 mm (a workshop floor, a board on trestles).
+    hand_turn_deg : float
+        ±, each of the calibration's hand turns about its 180°, °, drawn per placement.
+        [assumed] 10° (by eye).
+    hand_spot_mm : float
+        The largest distance the robot is set down from the spot it stood on, mm, drawn per
+        placement (uniform in direction and in the disc). [assumed] 30 mm.
+    plate_reseat_deg : float
+        Largest extra tilt of the plate on the stand at each placing, °, about a horizontal
+        axis drawn uniformly: the plate does not seat the same way twice. [assumed] 0.03°.
+    accel_offset_tempco2_mg_per_c2 : float
+        ±, each axis's quadratic zero-g drift, mg/°C², beside the linear one (the datasheet's
+        figure is a band over 0–70 °C, not a line). [assumed] 0.01 mg/°C².
     """
 
     servo_offset_deg: float = 1.0
@@ -213,6 +241,13 @@ class AsBuiltSpec:
     com_offset_mm: tuple[float, float, float] = (5.0, 3.0, 3.0)
     plate_tilt_deg: float = 0.05
     pca9685_clock_error: float = PCA9685_OSCILLATOR_TOLERANCE
+    deadband_spread_us: float = 0.0
+    fourbar_mismatch_mm: float = 0.0
+    floor_unevenness_mm: float = 0.0
+    hand_turn_deg: float = 0.0
+    hand_spot_mm: float = 0.0
+    plate_reseat_deg: float = 0.0
+    accel_offset_tempco2_mg_per_c2: float = 0.0
 
     def __post_init__(self):
         for f in fields(self):
@@ -251,8 +286,40 @@ class AsBuiltSpec:
         return self.stall_torque_nm / math.radians(self.proportional_band_deg)
 
 
-#: The as-built default.
+#: The as-built default: the standard family.
 AS_BUILT = AsBuiltSpec()
+
+#: The validation family: the standard family's figures plus what the calibration does not
+#: model (:class:`AsBuiltSpec`, its last seven fields).
+VALIDATION = replace(AS_BUILT, deadband_spread_us=3.0, fourbar_mismatch_mm=1.5,
+                     floor_unevenness_mm=2.0, hand_turn_deg=10.0, hand_spot_mm=30.0,
+                     plate_reseat_deg=0.03, accel_offset_tempco2_mg_per_c2=0.01)
+
+#: ``--build-family`` names → spec.
+FAMILIES = {"standard": AS_BUILT, "validation": VALIDATION}
+
+
+def family_spec(name: str) -> AsBuiltSpec:
+    """The spec of the build family ``name`` (:data:`FAMILIES`).
+
+    Raises
+    ------
+    ValueError
+        An unknown name.
+    """
+    try:
+        return FAMILIES[name]
+    except KeyError:
+        raise ValueError(f"unknown build family {name!r} (one of {', '.join(FAMILIES)})") from None
+
+
+def family_of(spec: AsBuiltSpec) -> str:
+    """The family name of ``spec`` (the spec with the model's servos replaced counts as its
+    family: :func:`draw` does that); ``"custom"`` for any other spec."""
+    for name, fam in FAMILIES.items():
+        if replace(spec, stall_torque_nm=fam.stall_torque_nm, speed_s_per_60deg=fam.speed_s_per_60deg) == fam:
+            return name
+    return "custom"
 
 
 @dataclass(frozen=True)
@@ -353,6 +420,12 @@ class AsBuilt:
     #: The MPU-6050's factory self-test trim, the bytes its SELF_TEST_X, _Y, _Z, _A registers
     #: (0x0D-0x10) read: this chip's fingerprint (:func:`draw_self_test`).
     imu_self_test: tuple = (0, 0, 0, 0)
+    #: Each servo's full dead band, µs (``model.servos`` order): the spec's ``deadband_us``
+    #: for every servo in the standard family, its own in the validation family
+    #: (:func:`_with_validation_figures`); empty: every servo the spec's figure.
+    servo_deadband_us: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: Each IMU axis's quadratic zero-g drift, m/s² per °C² (zero in the standard family).
+    accel_tempco2: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     def __post_init__(self):
         for f in fields(self):
@@ -390,8 +463,19 @@ class AsBuilt:
         return self.accel_scale @ f + self.accel_offset_at(temperature_c)
 
     def accel_offset_at(self, temperature_c: float) -> np.ndarray:
-        """Zero-g offset at die temperature ``temperature_c`` (°C), IMU axes, m/s²."""
-        return self.accel_offset + self.accel_tempco * (temperature_c - REFERENCE_TEMPERATURE_C)
+        """Zero-g offset at die temperature ``temperature_c`` (°C), IMU axes, m/s²: linear in
+        the temperature's distance from 25 °C, plus the validation family's quadratic term."""
+        dt = temperature_c - REFERENCE_TEMPERATURE_C
+        return self.accel_offset + self.accel_tempco * dt + self.accel_tempco2 * dt * dt
+
+    def deadband_us(self, k: int) -> float:
+        """Servo ``k``'s full dead band (``model.servos`` order), µs."""
+        return float(self.servo_deadband_us[k]) if len(self.servo_deadband_us) else self.spec.deadband_us
+
+    @property
+    def family(self) -> str:
+        """The build family this robot was drawn from (:func:`family_of`)."""
+        return family_of(self.spec)
 
     def level_reading(self, model, temperature_c: float = REFERENCE_TEMPERATURE_C) -> tuple[float, float]:
         """The paper's (roll, pitch), rad, that this IMU reads when the body's z axis is
@@ -527,6 +611,7 @@ def draw(model, build_seed: int | None, spec: AsBuiltSpec = AS_BUILT) -> AsBuilt
     key = (model.path, model.sha256, build_seed, spec)
     if key not in _DRAWN:
         robot = _with_board_clocks(_draw(model, build_seed, spec), model, build_seed, spec)
+        robot = _with_validation_figures(robot, model, build_seed, spec)
         _DRAWN[key] = replace(robot, imu_self_test=draw_self_test(build_seed))
     return _DRAWN[key]
 
@@ -614,6 +699,30 @@ def _with_board_clocks(robot: AsBuilt, model, build_seed, spec: AsBuiltSpec) -> 
     rng = np.random.default_rng(np.random.SeedSequence(
         [0 if build_seed is None else int(build_seed), BUILD_STREAM, CLOCK_STREAM]))
     return replace(robot, board_clock_error=_uniform(rng, spec.pca9685_clock_error, boards))
+
+
+#: Tag of the validation family's stream (its own, so that a validation robot's standard
+#: figures are those of the standard robot of the same build seed; ASCII "valid").
+VALIDATION_STREAM = 0x76616C6964
+
+
+def _with_validation_figures(robot: AsBuilt, model, build_seed, spec: AsBuiltSpec) -> AsBuilt:
+    """``robot`` with the validation family's per-build figures from
+    ``SeedSequence([build_seed, BUILD_STREAM, VALIDATION_STREAM])``: each servo's dead band,
+    each rod-linkage leg's FD − EG (FD = EG + m; a 3-DOF leg has no four-bar) and each axis's
+    quadratic zero-g drift. With the standard family's zeros the robot is unchanged."""
+    rng = np.random.default_rng(np.random.SeedSequence(
+        [0 if build_seed is None else int(build_seed), BUILD_STREAM, VALIDATION_STREAM]))
+    n = len(model.servos)
+    deadbands = spec.deadband_us + _uniform(rng, spec.deadband_spread_us, n)
+    mismatch = _uniform(rng, spec.fourbar_mismatch_mm * 1e-3, len(robot.linkages))
+    tempco2 = _uniform(rng, spec.accel_offset_tempco2_mg_per_c2 * 1e-3 * STANDARD_GRAVITY, 3)
+    linkages = robot.linkages
+    if spec.fourbar_mismatch_mm > 0 and getattr(model, "leg_kind", None) != SERIAL_3DOF:
+        linkages = tuple(replace(link, FD=link.EG + float(m)) for link, m in zip(linkages, mismatch))
+    if spec.deadband_spread_us == 0:
+        deadbands = np.zeros(0)
+    return replace(robot, servo_deadband_us=deadbands, linkages=linkages, accel_tempco2=tempco2)
 
 
 #: Tag of the MPU-6050's self-test trim stream (its own, so every other figure of a robot
