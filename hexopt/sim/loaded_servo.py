@@ -72,8 +72,9 @@ class LoadedServoBank(ServoBank):
     """
 
     def __init__(self, calibrations, params: ServoParams, initial_angles, *, spec, offset=None,
-                 gain=None, stop_rng=None):
-        super().__init__(calibrations, params, initial_angles, offset=offset, gain=gain)
+                 gain=None, deadband_us=None, stop_rng=None):
+        super().__init__(calibrations, params, initial_angles, offset=offset, gain=gain,
+                         deadband_us=deadband_us)
         self.spec = spec
         self._move_rng = stop_rng
         self.stall_torque = float(spec.stall_torque_nm)

@@ -98,13 +98,17 @@ class ServoBank:
         The servos as built (:mod:`hexopt.sim.as_built`): angle error at the neutral pulse
         (rad) and actual/nominal angle per µs, one per calibration; a pulse then means
         :func:`actual_angle` of the calibration's angle. Default: exactly the calibration.
+    deadband_us : array_like, optional
+        Each servo's own full dead band, µs (one per calibration: the validation family's
+        robots, :attr:`hexopt.sim.as_built.AsBuilt.servo_deadband_us`). Default: every servo
+        ``params.deadband_us``.
     stop_rng : numpy.random.Generator, optional
         Given: on each move the servo stops at a point drawn uniformly inside its dead band
         (an analog servo), not at the band's edge.
     """
 
     def __init__(self, calibrations, params: ServoParams, initial_angles, *, offset=None,
-                 gain=None, stop_rng=None):
+                 gain=None, deadband_us=None, stop_rng=None):
         self.calibrations = tuple(calibrations)
         self.params = params
         self.names = tuple(c.name for c in self.calibrations)
@@ -112,8 +116,10 @@ class ServoBank:
         # the calibration's fields as arrays, for hexopt.robot.servo.pulse_to_angle
         self._cal = {f: np.array([getattr(c, f) for c in self.calibrations], float)
                      for f in ("neutral_us", "neutral_angle", "us_per_rad", "direction")}
-        self.deadband_half = np.array([params.deadband_half_rad(c.us_per_rad)
-                                       for c in self.calibrations], float)
+        bands = [params.deadband_us] * len(self.calibrations) if deadband_us is None else list(deadband_us)
+        if len(bands) != len(self.calibrations) or not all(b >= 0 for b in bands):
+            raise ValueError(f"deadband_us must be {len(self.calibrations)} values >= 0, got {deadband_us!r}")
+        self.deadband_half = np.array([0.5 * b / c.us_per_rad for b, c in zip(bands, self.calibrations)], float)
         self.angle = np.array(initial_angles, dtype=float).copy()
         if self.angle.shape != (len(self.calibrations),):
             raise ValueError(f"initial_angles must have {len(self.calibrations)} values, "

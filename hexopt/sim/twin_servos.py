@@ -31,11 +31,12 @@ def servo_bank(model, config, build, nominal, rng_stop):
     params = dataclasses.replace(config.servo, deadband_us=spec.deadband_us,
                                  speed_s_per_60deg=spec.speed_s_per_60deg)
     stop_rng = rng_stop if spec.random_stop_point else None
+    bands = build.servo_deadband_us if len(build.servo_deadband_us) else None
     if spec.rigid_servos:
         return ServoBank(cal, params, nominal, offset=build.servo_offset, gain=build.servo_gain,
-                         stop_rng=stop_rng)
+                         deadband_us=bands, stop_rng=stop_rng)
     return LoadedServoBank(cal, params, nominal, spec=spec, offset=build.servo_offset,
-                           gain=build.servo_gain, stop_rng=stop_rng)
+                           gain=build.servo_gain, deadband_us=bands, stop_rng=stop_rng)
 
 
 def place_servos(servos, model, initial_us: dict):

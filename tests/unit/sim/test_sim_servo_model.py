@@ -104,3 +104,22 @@ def test_bang_bang_without_time_constant(model):
     # 6 deg minus half the dead band at 5.51 rad/s: ~18 ms
     expected = (math.radians(6) - bank.deadband_half[0]) / params.max_speed_rad_s
     assert n == pytest.approx(expected / DT, abs=1.5)
+
+
+def test_each_servo_stops_at_the_edge_of_its_own_dead_band(model):
+    """Per-servo dead bands (the validation family): a band-edge stop leaves each servo its
+    own half band short of the command, in µs of its own calibration."""
+    knees, hips = model.stance()
+    angles = np.ravel(np.column_stack([hips, knees]))
+    bands = np.linspace(2.0, 8.0, len(model.servos))
+    bank = ServoBank(model.servos, S3111, angles, deadband_us=bands)
+    target = angles + math.radians(5.0)
+    bank.set_pulses(_pulses(model, bank, target))
+    while bank.step(DT).any():
+        pass
+    short_us = np.abs(target - bank.angle) * np.array([c.us_per_rad for c in model.servos])
+    # it stops on the first step inside its band; near the end a step is dt/tau of the error
+    ratio = short_us / (bands / 2)
+    assert np.all(ratio <= 1.0) and np.all(ratio >= 1.0 - DT / S3111.time_constant_s), ratio
+    with pytest.raises(ValueError, match="deadband_us must be 12 values"):
+        ServoBank(model.servos, S3111, angles, deadband_us=bands[:3])
