@@ -46,7 +46,7 @@ import sys
 
 import numpy as np
 
-from hexopt.bench.twin_job import (AS_BUILT, AS_DRAWN, CALIBRATED, TwinJob, calibrate_builds,
+from hexopt.bench.twin_job import (AS_BUILT, AS_DRAWN, CALIBRATED, STANDARD, TwinJob, calibrate_builds,
                                    with_calibration_text)
 from hexopt.sweep import Executor, add_sweep_arguments, sweep_options
 
@@ -146,7 +146,8 @@ def _one_run(job: TwinJob) -> dict:
         finally:
             log.close()
     s = run.summary
-    row = {"yaw_deg": round(math.degrees(job.yaw), 3), "build_seed": job.build_seed, "seed": job.seed,
+    row = {"yaw_deg": round(math.degrees(job.yaw), 3), "build_seed": job.build_seed,
+           "build_family": None if job.build_seed is None else job.build_family, "seed": job.seed,
            "calibration": job.calibration_path, "ambient_c": _run_ambient(job),
            "success": s.success, "outcome": s.outcome, "iterations": s.iterations,
            "time_to_band_s": s.time_to_band_s, "true_tilt_deg": run.true_tilt_deg,
@@ -169,25 +170,28 @@ def _run_ambient(job: TwinJob) -> float | None:
     return round(draw_run_conditions(AS_BUILT, conditions_rng(job.seed, "run")).ambient_c, 3)
 
 
-def _failed_calibrations(model, robots, cal_paths: dict, yaws, slope_deg: float, method: str):
+def _failed_calibrations(model, entries, cal_paths: dict, yaws, slope_deg: float, method: str):
     """``(job, row)`` for every calibrated run of a robot whose calibration failed: a failure
-    of the calibrated robot (:func:`_calibration_fault`), not a filter."""
-    for robot in (CALIBRATED, CALIBRATED_ANY):
-        if robot not in robots:
+    of the calibrated robot (:func:`_calibration_fault`), not a filter. ``entries``: (label,
+    robot, family) of :func:`_entries`; ``cal_paths``: ``{(build seed, family): path}``."""
+    for label, robot, family in entries:
+        if robot not in (CALIBRATED, CALIBRATED_ANY):
             continue
-        for bs, msg in ((b, p) for b, p in cal_paths.items() if p.startswith("error:")):
+        for (bs, fam), msg in cal_paths.items():
+            if fam != family or not msg.startswith("error:"):
+                continue
             for band in BANDS_DEG:
                 for i, yaw in enumerate(yaws):
                     job = TwinJob(str(model.path), slope_deg, float(yaw), seed=i, build_seed=bs,
-                                  robot=robot, band_deg=band, method=method)
+                                  robot=label, band_deg=band, method=method, build_family=family)
                     yield job, _calibration_fault(job, msg)
 
 
 def _calibration_fault(job: TwinJob, message: str) -> dict:
     """The row of a calibrated run that could not run because its robot's calibration failed:
     a fault (``outcome`` "fault", ``calibration_failed`` true)."""
-    return {"yaw_deg": round(math.degrees(job.yaw), 3), "build_seed": job.build_seed, "seed": job.seed,
-            "calibration": None, "success": False, "outcome": "fault", "iterations": None,
+    return {"yaw_deg": round(math.degrees(job.yaw), 3), "build_seed": job.build_seed,
+            "build_family": job.build_family, "seed": job.seed, "calibration": None, "success": False, "outcome": "fault", "iterations": None,
             "time_to_band_s": None, "true_tilt_deg": None, "max_foot_slip_mm": None,
             "solve_ms_median": None, "wall_s": None, "message": message, "calibration_failed": True}
 
@@ -248,35 +252,52 @@ def _stats(rows: list[dict]) -> dict:
     }
 
 
-def _ambients(model, build_seeds, n_yaws: int, within_c: float) -> dict:
+def _ambients(model, build_seeds, n_yaws: int, within_c: float, family: str = STANDARD) -> dict:
     """``{(build seed, yaw index): ambient °C}`` of the calibrated runs: uniform within
     ``within_c`` of the calibration's ambient, clipped to :data:`AMBIENT_RANGE_C`."""
     from hexopt.bench.twin_job import calibration_ambient_c
 
     out = {}
     for bs in build_seeds:
-        cal = calibration_ambient_c(model, bs)
+        cal = calibration_ambient_c(model, bs, family)
         rng = np.random.default_rng([int(bs), SEED, 0x616D62])
         for i, d in enumerate(rng.uniform(-within_c, within_c, n_yaws)):
             out[bs, i] = float(np.clip(cal + d, *AMBIENT_RANGE_C))
     return out
 
 
-def _calibrations(model, robots, build_seeds, executor, warn) -> dict:
-    """``{build seed: calibration path or "error: …"}`` when the calibrated robot runs (each
-    seed calibrated once and cached: :func:`hexopt.bench.twin_job.calibrate_builds`)."""
+def _calibrations(model, robots, build_seeds, families, executor, warn) -> dict:
+    """``{(build seed, family): calibration path or "error: …"}`` when the calibrated robot
+    runs (each robot calibrated once and cached: :func:`hexopt.bench.twin_job.calibrate_builds`)."""
     if CALIBRATED not in robots:
         return {}
-    cal_paths = dict(zip(build_seeds, calibrate_builds(executor, [(model, bs) for bs in build_seeds])))
-    for p in cal_paths.values():
+    keys = [(bs, fam) for fam in families for bs in build_seeds]
+    cal_paths = dict(zip(keys, calibrate_builds(executor, [(model, bs, fam) for bs, fam in keys])))
+    for (_, fam), p in cal_paths.items():
         if p.startswith("error:") and warn:
-            warn(f"calibration failed, no calibrated runs: {p}")
+            warn(f"calibration failed ({fam} family), no calibrated runs: {p}")
     return cal_paths
+
+
+def robot_label(robot: str, family: str) -> str:
+    """A robot's name in the tables: the standard family's as it is, another family's with the
+    family in brackets (``as built [validation]``); the robot as drawn belongs to none."""
+    return robot if family == STANDARD or robot == AS_DRAWN else f"{robot} [{family}]"
+
+
+def _entries(robots, families) -> list:
+    """(label, robot, family) of every robot of the sweep, in table order: each family's robots
+    (the robot as drawn once)."""
+    out = []
+    for fam in families:
+        out += [(robot_label(r, fam), r, fam) for r in robots if r != AS_DRAWN or fam == families[0]]
+    return out
 
 
 def run_bench(model, *, n_yaws: int, slope_deg: float, method: str, build_seeds=(0,),
               ideal: bool = False, executor=None, stream=None, resume: bool = False, warn=None,
-              robots=None, faults=(), ambient_within_c: float = AMBIENT_WITHIN_C) -> dict:
+              robots=None, faults=(), ambient_within_c: float = AMBIENT_WITHIN_C,
+              families=(STANDARD,)) -> dict:
     """Run the benchmark; returns the JSON document (see the module doc).
 
     ``robots``: names from :data:`ROBOT_NAMES` values (default: all three); ``ideal`` has no
@@ -286,7 +307,10 @@ def run_bench(model, *, n_yaws: int, slope_deg: float, method: str, build_seeds=
     of the calibration's (:func:`_ambients`); :data:`CALIBRATED_ANY` over the whole 18–30 °C.
     ``executor``: the :class:`hexopt.sweep.Executor` the calibrations and the runs are swept on
     (default: inline, no progress line); ``stream``, ``resume``: the runs' stream
-    (:meth:`hexopt.sweep.Executor.map`); ``warn(text)``: told of a calibration that failed."""
+    (:meth:`hexopt.sweep.Executor.map`); ``warn(text)``: told of a calibration that failed.
+    ``families``: the build families (:data:`hexopt.sim.as_built.FAMILIES`) each robot as built
+    is drawn from, on the same build seeds and yaws (a family besides the standard one names
+    its robots :func:`robot_label`)."""
     executor = Executor(jobs=1, progress=False) if executor is None else executor
     faults = tuple(faults)
     yaws = np.random.default_rng(SEED).uniform(-math.pi, math.pi, n_yaws)
@@ -295,48 +319,59 @@ def run_bench(model, *, n_yaws: int, slope_deg: float, method: str, build_seeds=
     if CALIBRATED in robots and CALIBRATED_ANY not in robots:
         robots = list(robots) + [CALIBRATED_ANY]
     robots = [r for r in (AS_DRAWN, AS_BUILT, CALIBRATED, CALIBRATED_ANY) if r in robots]
-    cal_paths = _calibrations(model, robots, build_seeds, executor, warn)
-    calibrated = [bs for bs in build_seeds if not str(cal_paths.get(bs, "")).startswith("error:")]
-    seeds_of = {AS_DRAWN: [None], AS_BUILT: list(build_seeds), CALIBRATED: calibrated, CALIBRATED_ANY: calibrated}
-    ambient = _ambients(model, seeds_of[CALIBRATED], n_yaws, ambient_within_c) if CALIBRATED in robots else {}
+    families = list(families)
+    entries = _entries(robots, families)
+    cal_paths = _calibrations(model, robots, build_seeds, families, executor, warn)
+    seeds_of, ambient = {}, {}
+    for fam in families:
+        calibrated = [bs for bs in build_seeds if not str(cal_paths.get((bs, fam), "")).startswith("error:")]
+        seeds_of.update({(AS_DRAWN, fam): [None], (AS_BUILT, fam): list(build_seeds),
+                         (CALIBRATED, fam): calibrated, (CALIBRATED_ANY, fam): calibrated})
+        if CALIBRATED in robots:
+            ambient.update({(bs, i, fam): t for (bs, i), t in
+                            _ambients(model, calibrated, n_yaws, ambient_within_c, fam).items()})
     jobs_list = with_calibration_text(
-        TwinJob(str(model.path), slope_deg, float(yaw), seed=i, build_seed=bs,
-                calibration_path=cal_paths.get(bs) if robot in (CALIBRATED, CALIBRATED_ANY) else None,
-                robot=robot, band_deg=band, method=method, faults=faults,
-                ambient_c=ambient.get((bs, i)) if robot == CALIBRATED else None)
-        for robot in robots for band in BANDS_DEG
-        for bs in seeds_of[robot] for i, yaw in enumerate(yaws))
+        TwinJob(str(model.path), slope_deg, float(yaw), seed=i, build_seed=bs, build_family=fam,
+                calibration_path=cal_paths.get((bs, fam)) if robot in (CALIBRATED, CALIBRATED_ANY) else None,
+                robot=label, band_deg=band, method=method, faults=faults,
+                ambient_c=ambient.get((bs, i, fam)) if robot == CALIBRATED else None)
+        for label, robot, fam in entries for band in BANDS_DEG
+        for bs in seeds_of[robot, fam] for i, yaw in enumerate(yaws))
     results = executor.map(_one_run, jobs_list, stream=stream, resume=resume, what="runs")
-    for job, row in _failed_calibrations(model, robots, cal_paths, yaws, slope_deg, method):
+    for job, row in _failed_calibrations(model, entries, cal_paths, yaws, slope_deg, method):
         jobs_list.append(job)
         results.append(row)
     out = {"slope_deg": slope_deg, "method": method,
            "yaws_deg": [round(math.degrees(y), 3) for y in yaws],
-           "build_seeds": list(build_seeds), "ambient_within_c": ambient_within_c, "robots": {},
-           "calibrations": {str(bs): p for bs, p in cal_paths.items()}}
-    for robot in robots:
+           "build_seeds": list(build_seeds), "build_families": families,
+           "ambient_within_c": ambient_within_c, "robots": {},
+           "calibrations": {(str(bs) if fam == STANDARD else f"{fam}:{bs}"): p
+                            for (bs, fam), p in cal_paths.items()}}
+    for label, robot, fam in entries:
         bands = {}
         for band in BANDS_DEG:
-            rows = [r for j, r in zip(jobs_list, results) if j.robot == robot and j.band_deg == band]
+            rows = [r for j, r in zip(jobs_list, results) if j.robot == label and j.band_deg == band]
             bands[f"{band:g}"] = _stats(rows) if rows else {"success_rate": None, "runs": []}
-        out["robots"][robot] = {"bands": bands}
+        out["robots"][label] = {"bands": bands}
         if robot != AS_DRAWN:
-            out["robots"][robot]["build_seeds"] = list(seeds_of[robot])
+            out["robots"][label]["build_seeds"] = list(seeds_of[robot, fam])
+            out["robots"][label]["build_family"] = fam
         if faults:
             for b in bands.values():
                 b["counts"] = count_outcomes(b["runs"])
-            out["robots"][robot]["counts"] = count_outcomes([r for b in bands.values() for r in b["runs"]])
+            out["robots"][label]["counts"] = count_outcomes([r for b in bands.values() for r in b["runs"]])
     if faults:
         out["faults"] = list(faults)
-    first = AS_BUILT if AS_BUILT in robots else robots[0]
+    first = robot_label(AS_BUILT, families[0]) if AS_BUILT in robots else entries[0][0]
     out["bands"] = out["robots"][first]["bands"]  # the (uncalibrated) as-built robot's
     return out
 
 
 def format_table(result: dict) -> str:
     seeds = result.get("build_seeds", [])
+    families = ", ".join(result.get("build_families", [STANDARD]))
     lines = [f"twin benchmark: {len(result['yaws_deg'])} random yaws on a {result['slope_deg']:g} deg slope, "
-             f"solver {result['method']}, as built: build seeds {','.join(map(str, seeds))}",
+             f"solver {result['method']}, as built: build seeds {','.join(map(str, seeds))} ({families} family)",
              f"{'robot':>9} {'band':>8} {'success':>8} {'iter med/max':>13} {'t_band s med/max':>17} "
              f"{'true tilt deg med/max':>22} {'(all runs)':>12} {'slip mm med/max':>16} {'wall s med/max':>15}"]
     robots = result.get("robots") or {AS_BUILT: {"bands": result["bands"]}}
@@ -408,6 +443,10 @@ def configure(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--build-seeds", default="0", metavar="SEEDS",
                    help="robots as built: N, N-M, a comma list, or random:N (N seeds drawn from a "
                         "seeded generator over 0-999999, printed; default: 0)")
+    p.add_argument("--build-family", default=STANDARD, metavar="LIST",
+                   help="the families the robots as built are drawn from, a comma list of "
+                        "standard, validation (default: standard); several run side by side on "
+                        "the same build seeds and yaws (hexopt.sim.as_built.FAMILIES)")
     p.add_argument("--ambient-within", type=float, default=AMBIENT_WITHIN_C, metavar="DEG_C",
                    help="the calibrated robot's runs: ambient within this of its calibration's "
                         f"(default {AMBIENT_WITHIN_C:g} C); '{CALIBRATED_ANY}' runs it over 18-30 C")
@@ -431,6 +470,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         seeds = parse_build_seeds(args.build_seeds)
+        families = parse_families(args.build_family)
         if not (math.isfinite(args.ambient_within) and args.ambient_within >= 0):
             raise ValueError(f"--ambient-within: expected a temperature >= 0 C, got {args.ambient_within:g}")
         names = [n.strip() for n in args.robots.split(",") if n.strip()]
@@ -456,7 +496,7 @@ def run(args: argparse.Namespace) -> int:
     models = [load_model(p) for p in paths]
     with opts.executor() as ex:
         if args.scenario != "levelling":
-            return run_scenario(args, models[0], seeds[0], robots, ex, opts)
+            return run_scenario(args, models[0], seeds[0], robots, ex, opts, families[0])
         results = {}
         for model in models:
             stream = opts.stream_args()
@@ -465,10 +505,22 @@ def run(args: argparse.Namespace) -> int:
             results[model.name] = run_bench(
                 model, n_yaws=args.yaws or 20, slope_deg=7.6 if args.slope is None else args.slope,
                 method=args.method, build_seeds=seeds, robots=robots, faults=faults,
-                ambient_within_c=args.ambient_within, executor=ex,
+                ambient_within_c=args.ambient_within, executor=ex, families=families,
                 warn=lambda msg: print(f"  {msg}", file=sys.stderr), **stream)
     _report(results, args.json)
     return 0
+
+
+def parse_families(text: str) -> list:
+    """``--build-family``'s comma list as family names, in order, each once; an unknown or
+    missing name raises ValueError naming the known ones."""
+    from hexopt.sim.as_built import FAMILIES
+
+    names = list(dict.fromkeys(n.strip() for n in text.split(",") if n.strip()))
+    bad = [n for n in names if n not in FAMILIES]
+    if bad or not names:
+        raise ValueError(f"--build-family: expected a comma list of {', '.join(FAMILIES)}, got {text!r}")
+    return names
 
 
 def model_stream(path, model):
@@ -531,7 +583,7 @@ def check_faults(names) -> tuple:
     return tuple(names)
 
 
-def run_scenario(args, model, build_seed: int, robots, executor, opts) -> int:
+def run_scenario(args, model, build_seed: int, robots, executor, opts, family: str = STANDARD) -> int:
     """``--scenario hold|step|attitude`` (:mod:`hexopt.bench.twin_scenarios`): on the robot as
     drawn and as built with its calibration (build seed ``build_seed``) unless ``--robots``
     says otherwise, swept on ``executor`` (streamed as ``opts`` say:
@@ -543,19 +595,20 @@ def run_scenario(args, model, build_seed: int, robots, executor, opts) -> int:
     robots = [AS_DRAWN if r == AS_DRAWN else CALIBRATED for r in robots if r != AS_BUILT] or [AS_DRAWN]
     cal_path = None
     if CALIBRATED in robots:
-        cal_path = calibrate_builds(executor, [(model, build_seed)])[0]
+        cal_path = calibrate_builds(executor, [(model, build_seed, family)])[0]
         if cal_path.startswith("error:"):
             print(f"calibration failed, no calibrated runs: {cal_path}", file=sys.stderr)
             robots, cal_path = [r for r in robots if r != CALIBRATED], None
     slope = sc.SLOPE_DEG if args.slope is None else args.slope
     yaws = np.random.default_rng(SEED).uniform(-math.pi, math.pi, args.yaws or 1)
-    tasks = with_calibration_text(sc.jobs(model.path, args.scenario, robots, yaws, build_seed, cal_path, slope))
+    tasks = with_calibration_text(sc.jobs(model.path, args.scenario, robots, yaws, build_seed, cal_path, slope,
+                                          family))
     rows = executor.map(sc.scenario_run, tasks, what="runs", **opts.stream_args())
     result = sc.summarise(args.scenario, rows)
     print(sc.format_table(args.scenario, result))
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"scenario": args.scenario, "slope_deg": slope, "build_seed": build_seed,
+            json.dump({"scenario": args.scenario, "slope_deg": slope, "build_seed": build_seed, "build_family": family,
                        "calibration": cal_path, "robots": result}, f, indent=1)
         print(f"wrote {args.json}")
     return 0

@@ -22,6 +22,8 @@ AS_BUILT, AS_DRAWN, CALIBRATED = "as built", "as drawn", "as built calibrated"
 #: apart from the levelling runs' seeds (the yaw indices, 0..yaws-1).
 CALIBRATION_SEED = 100
 CALIBRATION_RUN = "hexopt twin-bench: hexopt.sim.calibrate.calibrate_on_twin, seed 100"
+#: The default build family (:data:`hexopt.sim.as_built.FAMILIES`).
+STANDARD = "standard"
 
 
 @dataclass(frozen=True)
@@ -40,6 +42,8 @@ class TwinJob:
         The run's seed (noise, turn-on bias, stop points).
     build_seed : int or None
         The robot as built from this seed; None: the robot as drawn.
+    build_family : str
+        The family the robot is drawn from (:data:`hexopt.sim.as_built.FAMILIES`).
     calibration_path : str or None
         The robot's calibration file (None: uncalibrated).
     robot : str
@@ -88,6 +92,7 @@ class TwinJob:
     distance_m: float = 1.0
     faults: tuple = ()
     ambient_c: float | None = None
+    build_family: str = STANDARD
     calibration_toml: str | None = field(default=None, compare=False, repr=False)
 
     def load(self) -> tuple:
@@ -107,42 +112,45 @@ class TwinJob:
         :func:`hexopt.sim.walk_run.walk_on_twin` that place this robot on this slope."""
         return {"inclination": math.radians(self.slope_deg), "yaw": float(self.yaw), "seed": self.seed,
                 "build_seed": 0 if self.build_seed is None else self.build_seed,
-                "ideal": self.build_seed is None, "calibration": calibration,
+                "ideal": self.build_seed is None, "build_family": self.build_family, "calibration": calibration,
                 "calibration_path": self.calibration_path,
                 **({} if self.ambient_c is None else {"ambient_c": self.ambient_c})}
 
 
-def calibration_ambient_c(model, build_seed: int) -> float:
+def calibration_ambient_c(model, build_seed: int, family: str = STANDARD) -> float:
     """The ambient temperature, °C, of :func:`make_calibration`'s calibration of ``build_seed``
     (drawn from the calibration's stream of :data:`CALIBRATION_SEED`)."""
-    from hexopt.sim.as_built import conditions_rng, draw, draw_run_conditions
+    from hexopt.sim.as_built import conditions_rng, draw, draw_run_conditions, family_spec
 
-    return draw_run_conditions(draw(model, int(build_seed)).spec,
+    return draw_run_conditions(draw(model, int(build_seed), family_spec(family)).spec,
                                conditions_rng(CALIBRATION_SEED, "calibration")).ambient_c
 
 
-def calibration_path(model, build_seed: int):
+def calibration_path(model, build_seed: int, family: str = STANDARD):
     """Where the benchmarks keep build seed N's calibration: build/<model>/calibration_build<N>.toml
-    (next to the compiled solver, :func:`hexopt.compiled.runtime` conventions)."""
+    (next to the compiled solver, :func:`hexopt.compiled.runtime` conventions), a validation
+    robot's calibration_validation_build<N>.toml."""
     from hexopt.compiled.runtime import default_build_dir
 
-    return default_build_dir(model) / f"calibration_build{int(build_seed)}.toml"
+    prefix = "calibration" if family == STANDARD else f"calibration_{family}"
+    return default_build_dir(model) / f"{prefix}_build{int(build_seed)}.toml"
 
 
-def calibration_method(model, build_seed: int) -> str:
+def calibration_method(model, build_seed: int, family: str = STANDARD) -> str:
     """The ``method`` a cached calibration of ``model``'s ``build_seed`` is recognised by."""
     from hexopt.calibration.estimate import method_of
 
-    return f"{method_of(model)}; {CALIBRATION_RUN}, build seed {build_seed}"
+    robot = f"build seed {build_seed}" + ("" if family == STANDARD else f" ({family} family)")
+    return f"{method_of(model)}; {CALIBRATION_RUN}, {robot}"
 
 
-def cached_calibration(model, build_seed: int):
+def cached_calibration(model, build_seed: int, family: str = STANDARD):
     """The path of build seed N's calibration when a valid one is cached on this machine
     (made by :func:`make_calibration` for this model file, with every figure a run needs),
     else None."""
     from hexopt.calibration.file import CalibrationFileError, read
 
-    path = calibration_path(model, build_seed)
+    path = calibration_path(model, build_seed, family)
     try:
         cached = read(path, model)
     except CalibrationFileError:
@@ -150,14 +158,15 @@ def cached_calibration(model, build_seed: int):
     from hexopt.robot.leg_kinds import SERIAL_3DOF
 
     needs_sag = model.leg_kind != SERIAL_3DOF  # a 3-DOF calibration carries no [load]
-    if (cached.method == calibration_method(model, build_seed) and (cached.sag() is not None or not needs_sag)
+    if (cached.method == calibration_method(model, build_seed, family) and (cached.sag() is not None or not needs_sag)
             and cached.imu_tilt_sensitivity is not None and cached.accel_scale is not None):
         return path
     return None
 
 
 def make_calibration(task) -> str:
-    """Calibrate one build seed on the twin (a sweep task: ``(model_path, build_seed)``);
+    """Calibrate one build seed on the twin (a sweep task: ``(model_path, build_seed)`` or
+    ``(model_path, build_seed, family)``);
     returns the calibration file's text, or ``"error: …"`` when the fit failed. Writes no file:
     the caller keeps it (:func:`calibrate_builds`), wherever the task ran."""
     from hexopt.calibration.estimate import check_fit, estimate
@@ -166,27 +175,27 @@ def make_calibration(task) -> str:
     from hexopt.robot.model import load_model
     from hexopt.sim.calibrate import calibrate_on_twin
 
-    model_path, build_seed = task
+    model_path, build_seed, family = (*task, STANDARD)[:3]
     model = load_model(model_path)
     try:
-        run = calibrate_on_twin(model, seed=CALIBRATION_SEED, build_seed=build_seed)
+        run = calibrate_on_twin(model, seed=CALIBRATION_SEED, build_seed=build_seed, build_family=family)
         est = estimate(model, run.recording.measurements)
         check_fit(model, est)
     except HexoptError as exc:  # the calibration faulted or the fit failed: no calibrated rows
         return f"error: build seed {build_seed}: {exc}"
     cal = calibration_from(model, est, temperature_c=run.recording.temperature_c,
-                           method=calibration_method(model, build_seed), magnitudes=run.recording.magnitudes,
+                           method=calibration_method(model, build_seed, family), magnitudes=run.recording.magnitudes,
                            imu_self_test=run.imu_self_test)
     return cal.to_toml()
 
 
-def _keep(model, build_seed: int, text: str) -> str:
+def _keep(model, build_seed: int, family: str, text: str) -> str:
     """Write a made calibration where this machine caches it; its path (or the error)."""
     if text.startswith("error:"):
         return text
     from hexopt.calibration.file import CalibrationFileError
 
-    path = calibration_path(model, build_seed)
+    path = calibration_path(model, build_seed, family)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text, encoding="utf-8")
@@ -196,13 +205,14 @@ def _keep(model, build_seed: int, text: str) -> str:
 
 
 def calibrate_builds(executor, robots) -> list:
-    """The calibration path (or ``"error: …"``) of each ``(model, build seed)`` of ``robots``:
-    the cached ones as they are, the missing ones made as one sweep on ``executor``
-    (:class:`hexopt.sweep.Executor`; on its workers, wherever they are) and cached here."""
-    robots = list(robots)
-    out = [cached_calibration(model, bs) for model, bs in robots]
+    """The calibration path (or ``"error: …"``) of each ``(model, build seed)`` or ``(model,
+    build seed, family)`` of ``robots``: the cached ones as they are, the missing ones made as
+    one sweep on ``executor`` (:class:`hexopt.sweep.Executor`; on its workers, wherever they
+    are) and cached here."""
+    robots = [(*r, STANDARD)[:3] for r in robots]
+    out = [cached_calibration(model, bs, fam) for model, bs, fam in robots]
     todo = [i for i, p in enumerate(out) if p is None]
-    texts = executor.map(make_calibration, [(str(robots[i][0].path), robots[i][1]) for i in todo],
+    texts = executor.map(make_calibration, [(str(robots[i][0].path), robots[i][1], robots[i][2]) for i in todo],
                          what="calibrations")
     for i, text in zip(todo, texts):
         out[i] = _keep(*robots[i], text)

@@ -83,13 +83,15 @@ def scenario_run(job: TwinJob) -> dict:
     return row
 
 
-def jobs(model_path, scenario: str, robots, yaws, build_seed: int, cal_path, slope_deg: float) -> list:
+def jobs(model_path, scenario: str, robots, yaws, build_seed: int, cal_path, slope_deg: float,
+         family: str = "standard") -> list:
     """The runs of ``scenario``: the :class:`~hexopt.bench.twin_job.TwinJob` of each for
     :func:`scenario_run`."""
     out = []
     for robot in robots:
         bs, cal = (None, None) if robot == AS_DRAWN else (build_seed, cal_path)
-        common = dict(seed=0, build_seed=bs, calibration_path=cal, robot=robot, band_deg=BAND_DEG)
+        common = dict(seed=0, build_seed=bs, calibration_path=cal, robot=robot, band_deg=BAND_DEG,
+                      build_family=family)
         for i, yaw in enumerate(yaws):
             common["seed"] = i
             if scenario == "ground":

@@ -98,6 +98,20 @@ def imu_address(text: str) -> int:
 DEVICE_NUMBERS = (0, 127)
 
 
+#: ``--build-family``'s names: :data:`hexopt.sim.as_built.FAMILIES`' keys (named here so that
+#: building a parser imports nothing of the twin; a test checks the two agree).
+BUILD_FAMILIES = ("standard", "validation")
+
+
+def add_build_family_argument(p: argparse.ArgumentParser) -> None:
+    """``--build-family``: which family the twin's robot as built is drawn from."""
+    p.add_argument("--build-family", choices=BUILD_FAMILIES, default="standard",
+                   help="twin: the family the robot as built is drawn from: standard (the figures the "
+                        "calibration models) or validation (also what it does not: per-servo dead bands, "
+                        "a four-bar that is not a parallelogram, an uneven floor, hand turns, the "
+                        "plate re-seating, quadratic zero-g drift; docs/twin.md); default standard")
+
+
 def add_device_number_argument(p: argparse.ArgumentParser) -> None:
     """``--device-number N``: speak the Pololu protocol to the Maestro with device number N
     (0..127) instead of the compact protocol (``args.device_number``, None without it)."""

@@ -17,7 +17,7 @@ import json
 import math
 import sys
 
-from hexopt.cli.args import add_robot_arguments, int_in
+from hexopt.cli.args import add_build_family_argument, add_robot_arguments, int_in
 from hexopt.cli.packages import require_simulator
 from hexopt.scenarios import default_model
 
@@ -30,6 +30,7 @@ def add_calibrate_parser(sub) -> None:
     add_robot_arguments(p, sim_help="calibrate the twin of the robot as built")
     p.add_argument("--build-seed", type=int_in(0), default=0, metavar="N",
                    help="twin: which physical robot (default 0)")
+    add_build_family_argument(p)
     p.add_argument("--ideal", action="store_true", help="twin: the robot as drawn")
     p.add_argument("--seed", type=int_in(0), default=0, help="twin: sensor noise and floor seed")
     p.add_argument("-o", "--output", required=True, metavar="TOML", help="calibration file to write")
@@ -120,11 +121,13 @@ def run_calibrate(args) -> int:
         from hexopt.sim.calibrate import calibrate_on_twin
 
         run = calibrate_on_twin(model, seed=args.seed, build_seed=args.build_seed, ideal=args.ideal,
-                                device_number=args.device_number)
-        print(f"calibrated the twin (build seed {args.build_seed}{', ideal' if args.ideal else ''}) "
+                                device_number=args.device_number, build_family=args.build_family)
+        family = "" if args.build_family == "standard" else f", {args.build_family} family"
+        print(f"calibrated the twin (build seed {args.build_seed}{family}{', ideal' if args.ideal else ''}) "
               f"in {run.sim_time_s:.1f} s of simulated time")
         return _fit_and_write(model, run.recording, args, truth=run.truth,
                               extra={"sim_time_s": run.sim_time_s, "build_seed": args.build_seed,
+                                     "build_family": args.build_family,
                                      "ideal": args.ideal}, imu_self_test=run.imu_self_test,
                               maestro_serial_number=run.maestro_serial_number)
     from hexopt.calibration.procedure import Calibrator

@@ -62,7 +62,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from hexopt.cli.args import add_robot_arguments, float_in, int_in
+from hexopt.cli.args import add_build_family_argument, add_robot_arguments, float_in, int_in
 from hexopt.scenarios import PAPER_PLACEMENTS, default_model
 
 
@@ -97,6 +97,7 @@ def add_level_parser(sub) -> None:
     p.add_argument("--build-seed", type=int_in(0), default=0, metavar="N",
                    help="twin: which robot as built (servo, IMU and geometry errors; the same N "
                         "gives the same robot in every command; default 0)")
+    add_build_family_argument(p)
     p.add_argument("--ideal", action="store_true",
                    help="twin: the robot as drawn (no build errors; ignores --build-seed)")
     p.add_argument("--calibration", metavar="TOML", default=None,
@@ -374,7 +375,8 @@ def _run_twin(args, model, config, log, log_path, cal, plan=None) -> _Run:
 
     print(f"twin: {model.name} on a {args.slope:g} deg slope, yaw {args.yaw:.1f} deg, "
           f"band +-{args.tolerance:g} deg, seed {args.seed}, "
-          + ("robot as drawn (--ideal)" if args.ideal else f"robot as built, build seed {args.build_seed}")
+          + ("robot as drawn (--ideal)" if args.ideal else f"robot as built, build seed {args.build_seed}"
+             + ("" if args.build_family == "standard" else f" ({args.build_family} family)"))
           + ("" if args.ground_motion is None else f", {args.ground_motion.describe()}"))
     run = run_on_twin(model, inclination=math.radians(args.slope), yaw=math.radians(args.yaw),
                       config=config, seed=args.seed, log_path=log_path, faults=args.fault,
@@ -382,7 +384,7 @@ def _run_twin(args, model, config, log, log_path, cal, plan=None) -> _Run:
                       calibration=cal, calibration_path=args.calibration, video=args.video,
                       ground_motion=args.ground_motion,
                       reposition={"plan": plan} if args.reposition else None,
-                      device_number=args.device_number)
+                      device_number=args.device_number, build_family=args.build_family)
     if run.rest_pose:
         print(run.rest_pose)
     return _Run(run.summary, run.true_tilt_deg, run.wall_s, log.rows, True, model.name,
@@ -397,7 +399,8 @@ def uncalibrated_note(args, model=None) -> str:
     servos = "servos" if model is not None and model.leg_kind == SERIAL_3DOF else "knee servos"
     model = "" if args.model is None else f" --model {args.model}"
     if args.sim:
-        how = f"hexopt calibrate --sim --build-seed {args.build_seed}{model} -o cal.toml"
+        family = "" if args.build_family == "standard" else f" --build-family {args.build_family}"
+        how = f"hexopt calibrate --sim --build-seed {args.build_seed}{family}{model} -o cal.toml"
     else:
         port = "" if args.port is None else f" --port {args.port}"
         how = f"hexopt calibrate{port} --i2c-bus {args.i2c_bus}{model} -o cal.toml"

@@ -37,7 +37,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from hexopt.cli.args import add_robot_arguments, float_in, int_in
+from hexopt.cli.args import add_build_family_argument, add_robot_arguments, float_in, int_in
 
 #: The model ``hexopt walk`` drives by default (module doc).
 WALK_MODEL = "models/paper_hexapod_hs645mg.toml"
@@ -70,6 +70,7 @@ def add_walk_parser(sub) -> None:
     p.add_argument("--seed", type=int_in(0), default=0, help="twin: sensor noise, gyro bias, ... (default 0)")
     p.add_argument("--build-seed", type=int_in(0), default=0, metavar="N",
                    help="twin: which robot as built (default 0)")
+    add_build_family_argument(p)
     p.add_argument("--ideal", action="store_true", help="twin: the robot as drawn")
     p.add_argument("--calibration", metavar="TOML", default=None,
                    help="calibration file written by hexopt calibrate for this model")
@@ -175,12 +176,13 @@ def _walk_twin(args, model, config, walk, log, cal):
 
     print(f"twin: {model.name} on a {args.slope:g} deg slope ({args.terrain}), yaw {args.yaw:g} deg, "
           f"walking {args.distance:g} m at heading {args.heading:g} deg, seed {args.seed}, "
-          + ("robot as drawn (--ideal)" if args.ideal else f"robot as built, build seed {args.build_seed}"))
+          + ("robot as drawn (--ideal)" if args.ideal else f"robot as built, build seed {args.build_seed}"
+             + ("" if args.build_family == "standard" else f" ({args.build_family} family)")))
     run = walk_on_twin(model, inclination=math.radians(args.slope), yaw=math.radians(args.yaw),
                        walk=walk, config=config, seed=args.seed, build_seed=args.build_seed,
                        ideal=args.ideal, terrain=None if args.terrain == "plane" else "ramp",
                        log=log, calibration=cal, calibration_path=args.calibration,
-                       device_number=args.device_number, faults=args.fault)
+                       device_number=args.device_number, faults=args.fault, build_family=args.build_family)
     return run.summary
 
 

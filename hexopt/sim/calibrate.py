@@ -84,7 +84,7 @@ class TwinCalibrationRun:
 
 
 def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool = False,
-                      device_number: int | None = None) -> TwinCalibrationRun:
+                      device_number: int | None = None, build_family: str = "standard") -> TwinCalibrationRun:
     """Run the calibration plan on the twin of ``model``.
 
     Parameters
@@ -95,6 +95,8 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
         Which physical robot (:func:`hexopt.sim.as_built.draw`).
     ideal : bool
         The robot as drawn instead (its truth: no errors at all).
+    build_family : str
+        The family the robot is drawn from (:data:`hexopt.sim.as_built.FAMILIES`).
     device_number : int, optional
         Talk to the twin's Maestro (factory device number 12) in the Pololu protocol.
 
@@ -110,7 +112,7 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
     from hexopt.sim.session import servo_driver
     from hexopt.sim.stand import Stand
 
-    build = twin_build(model, build_seed, ideal)
+    build = twin_build(model, build_seed, ideal, build_family)
     stand = Stand.for_feet(model, stance_feet(model))
 
     floor_yaw = float(np.random.default_rng([seed, 0xCA1]).uniform(-math.pi, math.pi))

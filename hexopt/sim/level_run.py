@@ -27,6 +27,9 @@ class TwinSummary(LevelSummary):
     build_seed : int or None
         The robot as built (:func:`hexopt.sim.as_built.draw`); None: the robot as drawn
         (``--ideal``).
+    build_family : str or None
+        The family it was drawn from (``--build-family``: :data:`hexopt.sim.as_built.FAMILIES`);
+        None: the robot as drawn.
     true_roll_deg, true_pitch_deg : float or None
         Ground truth at the end: the paper's roll and pitch (eqs. 1–2) a perfectly mounted IMU
         (``model.imu_rotation``) would read on the body's true attitude, deg.
@@ -39,6 +42,7 @@ class TwinSummary(LevelSummary):
 
     true_tilt_deg: float | None = None
     build_seed: int | None = None
+    build_family: str | None = None
     true_roll_deg: float | None = None
     true_pitch_deg: float | None = None
     hold_true_tilt_rms_deg: float | None = None
@@ -143,14 +147,22 @@ class TwinRun:
     rest_pose: str | None = None
 
 
-def twin_build(model, build_seed: int = 0, ideal: bool = False):
+def twin_build(model, build_seed: int = 0, ideal: bool = False, build_family: str = "standard"):
     """The physical robot of a twin run: :func:`hexopt.sim.as_built.draw` of ``build_seed``
-    (the as-built default), or the robot as drawn (``ideal``: None, today's twin exactly)."""
+    from the family ``build_family`` (:data:`hexopt.sim.as_built.FAMILIES`), or the robot as
+    drawn (``ideal``: None, today's twin exactly).
+
+    Raises
+    ------
+    ValueError
+        An unknown family.
+    """
+    from hexopt.sim.as_built import draw, family_spec
+
+    spec = family_spec(build_family)
     if ideal:
         return None
-    from hexopt.sim.as_built import draw
-
-    return draw(model, int(build_seed))
+    return draw(model, int(build_seed), spec)
 
 
 def run_on_twin(model, *, inclination: float, yaw: float, config: RunnerConfig = RunnerConfig(),
@@ -158,7 +170,8 @@ def run_on_twin(model, *, inclination: float, yaw: float, config: RunnerConfig =
                 ideal: bool = False, log: RunLog | None = None, calibration=None,
                 calibration_path: str | None = None, video: str | None = None,
                 ground_motion=None, reposition: dict | None = None,
-                device_number: int | None = None, ambient_c: float | None = None) -> TwinRun:
+                device_number: int | None = None, ambient_c: float | None = None,
+                build_family: str = "standard") -> TwinRun:
     """Level ``model``'s twin standing on a slope of ``inclination`` at ``yaw`` (rad).
 
     The twin serves an emulated MPU-6050 bus and a Maestro on a pseudo-terminal; the real
@@ -169,6 +182,7 @@ def run_on_twin(model, *, inclination: float, yaw: float, config: RunnerConfig =
     and geometry errors, torque-limited servos), or with ``ideal`` the robot as drawn;
     ``seed`` draws what changes from run to run (noise, gyro turn-on bias, dead-band stop
     points, temperature). The solver and the drivers always use ``model`` as it is.
+    ``build_family``: the family the robot is drawn from (:func:`twin_build`).
 
     ``faults``: names from :data:`hexopt.sim.faults.FAULTS`, injected on the twin's bus, port
     and physics (never in the runner); see :mod:`hexopt.sim.faults`.
@@ -206,7 +220,7 @@ def run_on_twin(model, *, inclination: float, yaw: float, config: RunnerConfig =
     wall0 = time.perf_counter()
     events = {}
     with twin_session(model, inclination=inclination, yaw=yaw, seed=seed,
-                      build=twin_build(model, build_seed, ideal), faults=faults,
+                      build=twin_build(model, build_seed, ideal, build_family), faults=faults,
                       calibration_samples=config.gyro_bias_samples, log=log, log_path=log_path,
                       twin_options={"ground_motion": ground_motion, "ambient_c": ambient_c}, device_number=device_number,
                       video=video, video_band=(config.tolerance, config.attitude), calibration=calibration,
@@ -235,7 +249,8 @@ def run_on_twin(model, *, inclination: float, yaw: float, config: RunnerConfig =
                 feet.close()
         truth = s.truth.trace()
         ends = _end_truth(s, model)
-    summary = _twin_summary(summary, runner, truth, ends, None if ideal else int(build_seed), ground_motion)
+    summary = _twin_summary(summary, runner, truth, ends, None if ideal else (int(build_seed), build_family),
+                            ground_motion)
     return TwinRun(summary=summary, true_tilt_deg=ends[0], wall_s=time.perf_counter() - wall0,
                    log_path=log_path, log_rows=s.log.rows, faults=tuple(s.faults.records()),
                    build_seed=summary.build_seed, video=None if s.video is None else s.video.report(),
@@ -261,11 +276,13 @@ def _end_truth(session, model) -> tuple:
 
 def _twin_summary(summary, runner, truth: TruthTrace, ends: tuple, built, ground_motion) -> TwinSummary:
     """The runner's ``summary`` with the twin's truth: at the end (``ends``), over the hold
-    window of ``runner`` (from ``truth``), the robot as built and the ground's motion."""
+    window of ``runner`` (from ``truth``), the robot as built (``built``: (build seed, family),
+    None as drawn) and the ground's motion."""
     hold_rms = hold_max = None
     if runner.hold_t0 is not None:
         hold_rms, hold_max = truth.rms_max(runner.hold_t0, runner.hold_t1)
-    return TwinSummary(**vars(summary), true_tilt_deg=ends[0], build_seed=built,
+    build_seed, family = (None, None) if built is None else built
+    return TwinSummary(**vars(summary), true_tilt_deg=ends[0], build_seed=build_seed, build_family=family,
                        true_roll_deg=ends[1], true_pitch_deg=ends[2],
                        hold_true_tilt_rms_deg=hold_rms, hold_true_tilt_max_deg=hold_max,
                        ground_motion=None if ground_motion is None else ground_motion.describe())

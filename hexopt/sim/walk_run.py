@@ -51,6 +51,8 @@ class TwinWalkSummary(WalkSummary):
         per foot per stride: the per-stride figure).
     body_touched_ground : bool
     build_seed : int or None
+    build_family : str or None
+        ``--build-family`` (None: the robot as drawn).
     terrain : str or None
     slope_deg, yaw_deg : float
         Where the twin stands (the ramp's full slope).
@@ -62,6 +64,7 @@ class TwinWalkSummary(WalkSummary):
     foot_slip_median_mm: float | None = None
     body_touched_ground: bool = False
     build_seed: int | None = None
+    build_family: str | None = None
     terrain: str | None = None
     slope_deg: float = 0.0
     yaw_deg: float = 0.0
@@ -92,7 +95,7 @@ def walk_on_twin(model, *, inclination: float, yaw: float, walk: WalkConfig = Wa
                  config: RunnerConfig = RunnerConfig(), seed: int = 0, build_seed: int = 0,
                  ideal: bool = False, terrain: str | None = None, log_path: str | None = None,
                  log: RunLog | None = None, calibration=None, calibration_path: str | None = None,
-                 device_number: int | None = None, faults=()) -> TwinWalk:
+                 device_number: int | None = None, faults=(), build_family: str = "standard") -> TwinWalk:
     """Walk ``model``'s twin on a slope of ``inclination`` at ``yaw`` (rad), as
     :class:`~hexopt.walking.walker.WalkRunner` does on a robot.
 
@@ -107,7 +110,7 @@ def walk_on_twin(model, *, inclination: float, yaw: float, walk: WalkConfig = Wa
     ramp, placed = _terrain(terrain, inclination, yaw, walk)
     wall0 = time.perf_counter()
     with twin_session(model, inclination=placed, yaw=yaw, seed=seed,
-                      build=twin_build(model, build_seed, ideal), faults=faults,
+                      build=twin_build(model, build_seed, ideal, build_family), faults=faults,
                       calibration_samples=config.gyro_bias_samples, log=log, log_path=log_path,
                       log_columns=WALK_COLUMNS, twin_options={"terrain": ramp},
                       device_number=device_number, sleep_wrapper=SleepMeter,
@@ -129,6 +132,7 @@ def walk_on_twin(model, *, inclination: float, yaw: float, walk: WalkConfig = Wa
     trace = truth.trace()
     summary = TwinWalkSummary(**vars(summary), true_tilt_deg=true_tilt,
                               build_seed=None if ideal else int(build_seed),
+                              build_family=None if ideal else build_family,
                               terrain=None if ramp is None else ramp.describe(),
                               slope_deg=math.degrees(inclination), yaw_deg=math.degrees(yaw))
     _add_truth(summary, runner, trace, truth.touched, [m for _, m in feet.stances])

@@ -36,3 +36,74 @@ def test_a_failed_calibration_is_a_failure_in_the_statistics():
     stats = tb._stats([ok, tb._calibration_fault(job, "error: build seed 12: accelerometer magnitude")])
     assert stats["success_rate"] == 0.5 and stats["outcomes"] == {"done": 1, "fault": 1}
     assert tb.count_outcomes(stats["runs"])["fault"] == 1
+
+
+class _Inline:
+    """An executor that records the tasks and answers each run with its own job's fields."""
+
+    def __init__(self):
+        self.tasks = []
+
+    def map(self, fn, tasks, **_):
+        tasks = list(tasks)
+        self.tasks += tasks
+        return [{"yaw_deg": 0.0, "build_seed": t.build_seed, "build_family": t.build_family, "seed": t.seed,
+                 "success": True, "outcome": "done", "iterations": 1, "time_to_band_s": 1.0,
+                 "true_tilt_deg": 0.1, "max_foot_slip_mm": 1.0, "solve_ms_median": 1.0, "wall_s": 1.0}
+                for t in tasks]
+
+
+def test_two_families_run_side_by_side_on_the_same_seeds_and_yaws(monkeypatch):
+    """``--build-family standard,validation``: each family's robots as built and calibrated on
+    the same build seeds and yaws, the robot as drawn once, the validation robots named so and
+    calibrated apart (a failed validation calibration is that family's fault, not the other's)."""
+    from hexopt.robot.model import load_model
+
+    model = load_model("models/paper_hexapod.toml")
+    asked = []
+
+    def calibrate(_ex, robots):
+        asked.extend((bs, fam) for _, bs, fam in robots)
+        return ["error: the fit" if (bs, fam) == (2, "validation") else f"/c/{fam}{bs}.toml"
+                for _, bs, fam in robots]
+
+    monkeypatch.setattr(tb, "calibrate_builds", calibrate)
+    monkeypatch.setattr(tb, "with_calibration_text", list)
+    ex = _Inline()
+    doc = tb.run_bench(model, n_yaws=2, slope_deg=7.6, method="compiled", build_seeds=[1, 2],
+                       robots=[tb.AS_DRAWN, tb.AS_BUILT, tb.CALIBRATED], executor=ex,
+                       families=["standard", "validation"])
+    assert asked == [(1, "standard"), (2, "standard"), (1, "validation"), (2, "validation")]
+    assert list(doc["robots"]) == ["as drawn", "as built", "as built calibrated", "as built calibrated, 18-30 C",
+                                   "as built [validation]", "as built calibrated [validation]",
+                                   "as built calibrated, 18-30 C [validation]"]
+    assert doc["build_families"] == ["standard", "validation"]
+    assert doc["calibrations"] == {"1": "/c/standard1.toml", "2": "/c/standard2.toml",
+                                   "validation:1": "/c/validation1.toml", "validation:2": "error: the fit"}
+    fams = {(t.robot, t.build_family) for t in ex.tasks}
+    assert ("as built [validation]", "validation") in fams and ("as built", "standard") in fams
+    assert all(t.build_seed is None for t in ex.tasks if t.robot == "as drawn")
+    val = doc["robots"]["as built calibrated [validation]"]
+    assert val["build_family"] == "validation" and val["build_seeds"] == [1]
+    assert val["bands"]["0.3"]["success_rate"] == pytest.approx(2 / 4)  # seed 2's two yaws are faults
+    assert doc["robots"]["as built calibrated"]["bands"]["0.3"]["success_rate"] == 1.0
+    assert doc["bands"] == doc["robots"]["as built"]["bands"]
+
+
+@pytest.mark.parametrize("text,want", [("standard", ["standard"]), ("validation, standard", ["validation", "standard"]),
+                                       ("validation,validation", ["validation"])])
+def test_build_family_lists(text, want):
+    assert tb.parse_families(text) == want
+
+
+@pytest.mark.parametrize("text", ["", "bogus", "standard,bogus"])
+def test_bad_build_families_refused(text):
+    with pytest.raises(ValueError, match="--build-family"):
+        tb.parse_families(text)
+
+
+def test_the_cli_knows_every_family():
+    from hexopt.cli.args import BUILD_FAMILIES
+    from hexopt.sim.as_built import FAMILIES
+
+    assert BUILD_FAMILIES == tuple(FAMILIES)
