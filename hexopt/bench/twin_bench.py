@@ -431,10 +431,11 @@ def configure(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
                         "models on the same build seeds and yaws in one run, side by side")
     from hexopt.bench.twin_scenarios import SCENARIOS
 
-    p.add_argument("--scenario", default="levelling", choices=("levelling",) + SCENARIOS,
-                   help="levelling (default): one-shot over yaws; hold, step, attitude: hold mode under "
-                        "ground motion and levelling to attitudes; ground: the ground estimate over "
-                        "slopes 3-10 deg (hexopt.bench.twin_scenarios)")
+    p.add_argument("--scenario", default="levelling", choices=("levelling", "calibration") + SCENARIOS,
+                   help="levelling (default): one-shot over yaws; calibration: each robot's calibration "
+                        "against its truth, per build family (hexopt.bench.calibration_bench); hold, step, "
+                        "attitude: hold mode under ground motion and levelling to attitudes; ground: the "
+                        "ground estimate over slopes 3-10 deg (hexopt.bench.twin_scenarios)")
     p.add_argument("--yaws", type=int, default=None,
                    help="random yaws per band (default: 20; 1 for the other scenarios)")
     p.add_argument("--slope", type=float, default=None, metavar="DEG",
@@ -495,6 +496,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"build seeds ({args.build_seeds.strip()}): {', '.join(map(str, seeds))}", file=sys.stderr)
     models = [load_model(p) for p in paths]
     with opts.executor() as ex:
+        if args.scenario == "calibration":
+            return _run_calibration(args, models[0], seeds, families, ex, opts)
         if args.scenario != "levelling":
             return run_scenario(args, models[0], seeds[0], robots, ex, opts, families[0])
         results = {}
@@ -521,6 +524,20 @@ def parse_families(text: str) -> list:
     if bad or not names:
         raise ValueError(f"--build-family: expected a comma list of {', '.join(FAMILIES)}, got {text!r}")
     return names
+
+
+def _run_calibration(args, model, seeds, families, executor, opts) -> int:
+    """``--scenario calibration`` (:mod:`hexopt.bench.calibration_bench`): prints the table,
+    writes ``--json``."""
+    from hexopt.bench import calibration_bench as cb
+
+    doc = cb.run(model, seeds, families, executor, opts.stream_args())
+    print(cb.format_table(model.name, doc["families"]))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(doc, f, indent=1)
+        print(f"wrote {args.json}")
+    return 0
 
 
 def model_stream(path, model):

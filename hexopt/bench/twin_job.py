@@ -169,24 +169,55 @@ def make_calibration(task) -> str:
     ``(model_path, build_seed, family)``);
     returns the calibration file's text, or ``"error: …"`` when the fit failed. Writes no file:
     the caller keeps it (:func:`calibrate_builds`), wherever the task ran."""
+    from hexopt.robot.model import load_model
+
+    model_path, build_seed, family = (*task, STANDARD)[:3]
+    fit = fit_on_twin(load_model(model_path), build_seed, family)
+    return fit.error if fit.calibration is None else fit.calibration.to_toml()
+
+
+@dataclass(frozen=True)
+class TwinFit:
+    """One robot calibrated on the twin (:func:`fit_on_twin`).
+
+    Attributes
+    ----------
+    calibration : hexopt.calibration.file.Calibration or None
+        None: the calibration faulted or its fit was refused (``error``).
+    error : str or None
+        ``"error: build seed N: …"``.
+    run : hexopt.sim.calibrate.TwinCalibrationRun or None
+        The measurements and the twin's truth (None when the run faulted).
+    rms_residual : float or None
+        The fit's rms residual, σ (also for a refused fit).
+    """
+
+    calibration: object
+    error: str | None
+    run: object
+    rms_residual: float | None
+
+
+def fit_on_twin(model, build_seed: int, family: str = STANDARD) -> TwinFit:
+    """Calibrate one robot as built on the twin (run seed :data:`CALIBRATION_SEED`), fit it and
+    apply the residual gate, as ``hexopt calibrate --sim`` does."""
     from hexopt.calibration.estimate import check_fit, estimate
     from hexopt.calibration.result import calibration_from
     from hexopt.errors import HexoptError
-    from hexopt.robot.model import load_model
     from hexopt.sim.calibrate import calibrate_on_twin
 
-    model_path, build_seed, family = (*task, STANDARD)[:3]
-    model = load_model(model_path)
+    run = est = None
     try:
         run = calibrate_on_twin(model, seed=CALIBRATION_SEED, build_seed=build_seed, build_family=family)
         est = estimate(model, run.recording.measurements)
         check_fit(model, est)
     except HexoptError as exc:  # the calibration faulted or the fit failed: no calibrated rows
-        return f"error: build seed {build_seed}: {exc}"
+        return TwinFit(None, f"error: build seed {build_seed}: {exc}", run,
+                       None if est is None else float(est.rms_residual))
     cal = calibration_from(model, est, temperature_c=run.recording.temperature_c,
                            method=calibration_method(model, build_seed, family), magnitudes=run.recording.magnitudes,
                            imu_self_test=run.imu_self_test)
-    return cal.to_toml()
+    return TwinFit(cal, None, run, float(est.rms_residual))
 
 
 def _keep(model, build_seed: int, family: str, text: str) -> str:

@@ -1,0 +1,54 @@
+"""``hexopt twin-bench --scenario calibration``'s arithmetic on made-up reports: each error is
+the estimate less the truth, "within" is |error| <= 2 sigma, a refused robot is counted (never
+dropped) and the common mode of the gains is taken out where the table says so."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from hexopt.bench import calibration_bench as cb
+
+LEGS = ("LF", "LM", "LR", "RF", "RM", "RR")
+
+
+def _report(level_est, level_true, gains_err, sigma_gain=0.02, offset_err=0.0):
+    est = {"imu_level_offset_deg": list(level_est),
+           "knee_gain": {n: 1.0 + e for n, e in zip(LEGS, gains_err)},
+           "knee_offset_deg": {n: offset_err for n in LEGS}}
+    sig = {"imu_level_offset_deg": [0.03, 0.03], "knee_gain": {n: sigma_gain for n in LEGS},
+           "knee_offset_deg": {n: 1.0 for n in LEGS}}
+    truth = {"imu_level_offset_deg": list(level_true), "knee_gain": {n: 1.0 for n in LEGS},
+             "knee_offset_deg": {n: 0.0 for n in LEGS}}
+    return {"estimate": est, "uncertainty": sig, "truth": truth}
+
+
+def test_errors_are_estimate_less_truth_and_judged_against_two_sigma():
+    row = cb.compare(_report([1.05, -0.50], [1.00, -0.555], [0.01] * 6))
+    assert row["level_error_deg"] == pytest.approx([0.05, 0.055])
+    assert row["level_error_norm_deg"] == pytest.approx(math.hypot(0.05, 0.055))
+    assert row["level_within"]  # 0.055 <= 2 x 0.03
+    assert not cb.compare(_report([1.07, 0.0], [1.0, 0.0], [0.0] * 6))["level_within"]
+    assert row["joints"]["knee"]["gain_error"]["RR"] == pytest.approx(0.01)
+
+
+def test_summary_counts_refusals_and_separates_the_common_gain():
+    common = cb.compare(_report([0.0, 0.0], [0.0, 0.0], [0.03] * 6))           # all six 3 % high
+    spread = cb.compare(_report([0.0, 0.0], [0.01, 0.0], [0.03, -0.03] * 3, sigma_gain=0.01))  # +-3 %, no common part
+    rows = [{"build_seed": 1, "build_family": "standard", "refused": False, "rms_residual_sigma": 0.9,
+             "sim_time_s": 60.0, **common},
+            {"build_seed": 2, "build_family": "standard", "refused": False, "rms_residual_sigma": 1.1,
+             "sim_time_s": 62.0, **spread},
+            {"build_seed": 3, "build_family": "standard", "refused": True, "rms_residual_sigma": 3.0,
+             "sim_time_s": 61.0, "message": "error: build seed 3: ..."}]
+    s = cb.summarise(rows)["standard"]
+    assert (s["robots"], s["refused"], s["refused_seeds"]) == (3, 1, [3])
+    assert s["level_within_share"] == 1.0 and s["level_within_share_all"] == pytest.approx(2 / 3)
+    k = s["joints"]["knee"]
+    assert k["gain_rms_error_median"] == pytest.approx(0.03)
+    assert k["gain_rms_error_less_common_median"] == pytest.approx(0.015)  # medians of 0 and 3 %
+    assert k["gain_within_share"] == pytest.approx(0.5)  # 3 % is 1.5 sigma of 2 %, but 3 sigma of 1 %
+    assert s["rms_residual_sigma_max"] == 3.0
+    table = cb.format_table("m", {"standard": s})
+    assert "refused: build seeds 3" in table and "standard" in table
