@@ -487,6 +487,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     paths = args.model or [default_model()]
+    if len(families) > 1 and args.scenario not in ("levelling", "calibration"):
+        print(f"error: --build-family: one family for --scenario {args.scenario} (several for the levelling "
+              f"sweep and --scenario calibration)", file=sys.stderr)
+        return 2
     if len(paths) > 1 and args.scenario != "levelling":
         print(f"error: --model: one model for --scenario {args.scenario} (several only for the levelling "
               f"sweep)", file=sys.stderr)
@@ -499,7 +503,7 @@ def run(args: argparse.Namespace) -> int:
         if args.scenario == "calibration":
             return _run_calibration(args, models[0], seeds, families, ex, opts)
         if args.scenario != "levelling":
-            return run_scenario(args, models[0], seeds[0], robots, ex, opts, families[0])
+            return run_scenario(args, models[0], seeds, robots, ex, opts, families[0])
         results = {}
         for model in models:
             stream = opts.stream_args()
@@ -600,33 +604,39 @@ def check_faults(names) -> tuple:
     return tuple(names)
 
 
-def run_scenario(args, model, build_seed: int, robots, executor, opts, family: str = STANDARD) -> int:
-    """``--scenario hold|step|attitude`` (:mod:`hexopt.bench.twin_scenarios`): on the robot as
-    drawn and as built with its calibration (build seed ``build_seed``) unless ``--robots``
-    says otherwise, swept on ``executor`` (streamed as ``opts`` say:
-    :class:`hexopt.sweep.SweepOptions`); prints the table, writes ``--json``."""
+def run_scenario(args, model, build_seeds, robots, executor, opts, family: str = STANDARD) -> int:
+    """``--scenario hold|step|attitude|ground`` (:mod:`hexopt.bench.twin_scenarios`): on the robot
+    as drawn and each robot as built (``build_seeds`` of ``family``) with its calibration unless
+    ``--robots`` says otherwise, swept on ``executor`` (streamed as ``opts`` say:
+    :class:`hexopt.sweep.SweepOptions`); prints the table, writes ``--json``. A robot whose
+    calibration failed fails each of its runs."""
     from hexopt.bench import twin_scenarios as sc
 
     if args.robots == ROBOTS_DEFAULT:
         robots = [AS_DRAWN, CALIBRATED]
     robots = [AS_DRAWN if r == AS_DRAWN else CALIBRATED for r in robots if r != AS_BUILT] or [AS_DRAWN]
-    cal_path = None
+    seeds = list(build_seeds)
+    cal_paths = {}
     if CALIBRATED in robots:
-        cal_path = calibrate_builds(executor, [(model, build_seed, family)])[0]
-        if cal_path.startswith("error:"):
-            print(f"calibration failed, no calibrated runs: {cal_path}", file=sys.stderr)
-            robots, cal_path = [r for r in robots if r != CALIBRATED], None
+        cal_paths = dict(zip(seeds, calibrate_builds(executor, [(model, bs, family) for bs in seeds])))
+        for bs, p in cal_paths.items():
+            if p.startswith("error:"):
+                print(f"calibration failed, its runs fail: {p}", file=sys.stderr)
     slope = sc.SLOPE_DEG if args.slope is None else args.slope
     yaws = np.random.default_rng(SEED).uniform(-math.pi, math.pi, args.yaws or 1)
-    tasks = with_calibration_text(sc.jobs(model.path, args.scenario, robots, yaws, build_seed, cal_path, slope,
-                                          family))
+    every = sc.jobs(model.path, args.scenario, robots, yaws, seeds, cal_paths, slope, family)
+    failed = [j for j in every if str(j.calibration_path).startswith("error:")]
+    tasks = with_calibration_text([j for j in every if j not in failed])
     rows = executor.map(sc.scenario_run, tasks, what="runs", **opts.stream_args())
+    rows += [sc.failed_row(j, j.calibration_path) for j in failed]
     result = sc.summarise(args.scenario, rows)
     print(sc.format_table(args.scenario, result))
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"scenario": args.scenario, "slope_deg": slope, "build_seed": build_seed, "build_family": family,
-                       "calibration": cal_path, "robots": result}, f, indent=1)
+            json.dump({"scenario": args.scenario, "slope_deg": slope, "build_seeds": seeds,
+                       "build_seed": seeds[0], "build_family": family,
+                       "calibration": cal_paths.get(seeds[0]), "calibrations": {str(k): v for k, v in cal_paths.items()},
+                       "robots": result}, f, indent=1)
         print(f"wrote {args.json}")
     return 0
 

@@ -18,10 +18,12 @@ ground estimate).
     (``ground_inclination_deg``, ``ground_yaw_deg``) against the twin's slope and yaw. Target:
     the inclination within 0.3° always, the yaw within 3° on slopes of 5° and more.
 
-Each runs on the robot as drawn and on the robot as built with its calibration (build seed 0
-by default; the calibration cached like the levelling benchmark's,
-:func:`hexopt.bench.twin_job.calibration_path`), over the given yaws (run seed = yaw index). These
-are figures, not tests: nothing here asserts; the ``pass`` columns compare with the targets.
+Each runs on the robot as drawn and on each robot as built with its calibration (build seed 0
+by default, any ``--build-seeds`` and ``--build-family``; the calibrations cached like the
+levelling benchmark's, :func:`hexopt.bench.twin_job.calibration_path`), over the given yaws
+(run seed = yaw index). A robot whose calibration failed fails each of its runs (its rows say
+``calibration_failed``), it is not left out. These are figures, not tests: nothing here
+asserts; the ``pass`` columns compare with the targets.
 """
 
 from __future__ import annotations
@@ -61,8 +63,7 @@ def scenario_run(job: TwinJob) -> dict:
     cfg = RunnerConfig(tolerance=tol, hold_s=hold, attitude=att)
     run = run_on_twin(model, config=cfg, ground_motion=gm, **job.twin_args(cal))
     s = run.summary
-    row = {"scenario": scenario, "robot": robot, "yaw_deg": round(math.degrees(yaw), 3), "seed": seed,
-           "attitude_deg": attitude, "success": s.success, "outcome": s.outcome, "message": s.message,
+    row = {**_identity(job), "success": s.success, "outcome": s.outcome, "message": s.message,
            "iterations": s.iterations, "time_to_band_s": s.time_to_band_s, "relevels": s.relevels,
            "hold_s": s.hold_s, "hold_tilt_rms_deg": s.hold_tilt_rms_deg, "hold_tilt_max_deg": s.hold_tilt_max_deg,
            "hold_true_tilt_rms_deg": s.hold_true_tilt_rms_deg, "hold_true_tilt_max_deg": s.hold_true_tilt_max_deg,
@@ -83,14 +84,37 @@ def scenario_run(job: TwinJob) -> dict:
     return row
 
 
-def jobs(model_path, scenario: str, robots, yaws, build_seed: int, cal_path, slope_deg: float,
+def _identity(job: TwinJob) -> dict:
+    """The keys of a scenario row that say which run it is."""
+    row = {"scenario": job.scenario, "robot": job.robot, "yaw_deg": round(math.degrees(job.yaw), 3),
+           "seed": job.seed, "build_seed": job.build_seed, "attitude_deg": job.attitude_deg}
+    if job.scenario == "ground":
+        row["slope_deg"] = job.slope_deg
+    return row
+
+
+def failed_row(job: TwinJob, message: str) -> dict:
+    """The row of a run that could not run because its robot's calibration failed: a failure
+    (``success`` false, ``outcome`` "fault", every figure None)."""
+    row = {**_identity(job), "success": False, "outcome": "fault", "message": message,
+           "calibration_failed": True, "iterations": None, "relevels": None, "true_tilt_deg": None,
+           "hold_true_tilt_rms_deg": None, "hold_true_tilt_max_deg": None, "true_error_deg": None}
+    if job.scenario == "ground":
+        row.update(ground_inclination_deg=None, ground_yaw_deg=None, stability_margin_mm=None,
+                   inclination_error_deg=None, yaw_error_deg=None)
+    return row
+
+
+def jobs(model_path, scenario: str, robots, yaws, build_seed, cal_path, slope_deg: float,
          family: str = "standard") -> list:
     """The runs of ``scenario``: the :class:`~hexopt.bench.twin_job.TwinJob` of each for
-    :func:`scenario_run`."""
+    :func:`scenario_run`. ``build_seed``: one build seed or a list; ``cal_path``: its
+    calibration, or ``{build seed: path}`` (the robots as built; the robot as drawn runs once)."""
+    seeds = [build_seed] if isinstance(build_seed, int) else list(build_seed)
+    cal_of = cal_path if isinstance(cal_path, dict) else {bs: cal_path for bs in seeds}
     out = []
-    for robot in robots:
-        bs, cal = (None, None) if robot == AS_DRAWN else (build_seed, cal_path)
-        common = dict(seed=0, build_seed=bs, calibration_path=cal, robot=robot, band_deg=BAND_DEG,
+    for robot, bs in ((r, b) for r in robots for b in ([None] if r == AS_DRAWN else seeds)):
+        common = dict(seed=0, build_seed=bs, calibration_path=cal_of.get(bs), robot=robot, band_deg=BAND_DEG,
                       build_family=family)
         for i, yaw in enumerate(yaws):
             common["seed"] = i
@@ -127,11 +151,12 @@ def summarise(scenario: str, rows: list[dict]) -> dict:
     for robot in dict.fromkeys(r["robot"] for r in rows):
         rs = [r for r in rows if r["robot"] == robot]
         if scenario == "attitude":
-            level = {r["yaw_deg"]: r for r in rs if r["attitude_deg"] is None}
+            level = {(r.get("build_seed"), r["yaw_deg"]): r for r in rs if r["attitude_deg"] is None}
             att = [r for r in rs if r["attitude_deg"] is not None]
             for r in att:
-                r["level_iterations"] = level[r["yaw_deg"]]["iterations"]
+                r["level_iterations"] = level[r.get("build_seed"), r["yaw_deg"]]["iterations"]
                 r["pass"] = bool(r["success"] and r["true_error_deg"] <= BAND_DEG
+                                 and r["level_iterations"] is not None
                                  and r["iterations"] <= r["level_iterations"])
             out[robot] = {"passed": sum(r["pass"] for r in att), "runs": len(att), "rows": rs}
             continue
@@ -156,11 +181,12 @@ def format_table(scenario: str, result: dict) -> str:
     lines = [f"twin-bench --scenario {scenario}: {slopes} deg slope, band +-{BAND_DEG:g} deg"]
     if scenario == "ground":
         lines.append("target: |inclination error| <= 0.3 deg; |yaw error| <= 3 deg on slopes >= 5 deg")
-        lines.append(f"{'robot':>20} {'slope':>6} {'yaw':>7} {'outcome':>9} {'incl est':>8} {'err':>7} "
+        lines.append(f"{'robot':>20} {'build':>7} {'slope':>6} {'yaw':>7} {'outcome':>9} {'incl est':>8} {'err':>7} "
                      f"{'yaw est':>8} {'err':>7} {'margin mm':>9} {'pass':>5}")
         for robot, r in result.items():
-            for x in r["rows"]:
-                lines.append(f"{robot:>20} {x['slope_deg']:>6.1f} {x['yaw_deg']:>7.1f} {x['outcome']:>9} "
+            for x in _ran(r["rows"]):
+                lines.append(f"{robot:>20} {f(x.get('build_seed'), '{}'):>7} {x['slope_deg']:>6.1f} "
+                             f"{x['yaw_deg']:>7.1f} {x['outcome']:>9} "
                              f"{f(x['ground_inclination_deg']):>8} {f(x['inclination_error_deg'], '{:+.3f}'):>7} "
                              f"{f(x['ground_yaw_deg'], '{:.1f}'):>8} {f(x['yaw_error_deg'], '{:+.2f}'):>7} "
                              f"{f(x['stability_margin_mm'], '{:.1f}'):>9} {'yes' if x['pass'] else 'NO':>5}")
@@ -176,7 +202,7 @@ def format_table(scenario: str, result: dict) -> str:
         lines.append(f"{'robot':>20} {'yaw':>7} {'ok':>4} {'relevels':>8} {'IMU rms/max':>13} "
                      f"{'true rms/max':>13} {'pass':>5} {'wall s':>7}")
         for robot, r in result.items():
-            for x in r["rows"]:
+            for x in _ran(r["rows"]):
                 lines.append(f"{robot:>20} {x['yaw_deg']:>7.1f} {'yes' if x['success'] else 'no':>4} "
                              f"{x['relevels']:>8} {f(x['hold_tilt_rms_deg'])}/{f(x['hold_tilt_max_deg'])} "
                              f"{f(x['hold_true_tilt_rms_deg']):>6}/{f(x['hold_true_tilt_max_deg'])} "
@@ -187,7 +213,7 @@ def format_table(scenario: str, result: dict) -> str:
         lines.append(f"{'robot':>20} {'yaw':>7} {'ok':>4} {'relevels':>8} {'recovery s':>10} "
                      f"{'(IMU)':>6} {'true max':>8} {'pass':>5} {'wall s':>7}")
         for robot, r in result.items():
-            for x in r["rows"]:
+            for x in _ran(r["rows"]):
                 lines.append(f"{robot:>20} {x['yaw_deg']:>7.1f} {'yes' if x['success'] else 'no':>4} "
                              f"{x['relevels']:>8} {f(x.get('step_recovery_s'), '{:.2f}'):>10} "
                              f"{f(x.get('step_recovery_imu_s'), '{:.2f}'):>6} "
@@ -198,7 +224,7 @@ def format_table(scenario: str, result: dict) -> str:
         lines.append(f"{'robot':>20} {'yaw':>7} {'target roll/pitch':>17} {'ok':>4} {'iter':>4} "
                      f"{'level iter':>10} {'true roll/pitch':>15} {'err':>6} {'pass':>5}")
         for robot, r in result.items():
-            for x in r["rows"]:
+            for x in _ran(r["rows"]):
                 if x["attitude_deg"] is None:
                     continue
                 a = x["attitude_deg"]
@@ -207,5 +233,12 @@ def format_table(scenario: str, result: dict) -> str:
                              f"{x['level_iterations']:>10} {x['true_roll_deg']:>+7.2f}/{x['true_pitch_deg']:<+7.2f} "
                              f"{x['true_error_deg']:>6.3f} {'yes' if x['pass'] else 'NO':>5}")
     for robot, r in result.items():
+        failed = {x.get("build_seed"): x["message"] for x in r["rows"] if x.get("calibration_failed")}
+        lines += [f"{robot}: build seed {bs}: calibration failed, its runs fail: {msg}" for bs, msg in failed.items()]
         lines.append(f"{robot}: {r['passed']}/{r['runs']} meet the target")
     return "\n".join(lines)
+
+
+def _ran(rows: list) -> list:
+    """The rows of runs that ran (not those of a robot whose calibration failed)."""
+    return [x for x in rows if not x.get("calibration_failed")]

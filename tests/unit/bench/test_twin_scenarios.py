@@ -41,3 +41,20 @@ def test_ground_target(slope, inc_err, yaw_err, ok):
 def test_yaw_error_is_taken_on_the_circle(est, truth, err):
     got = sc.yaw_error_deg(est, truth)
     assert got == err if err is None else math.isclose(got, err, abs_tol=1e-12)
+
+
+def test_several_robots_as_built_each_with_its_calibration_and_a_failed_one_fails_its_runs():
+    yaws = [0.1]
+    cal = {3: "c3.toml", 8: "error: build seed 8: the fit"}
+    jobs = sc.jobs("m.toml", "ground", ["as drawn", "as built calibrated"], yaws, [3, 8], cal, 3.0, "validation")
+    built = [j for j in jobs if j.robot != "as drawn"]
+    assert len([j for j in jobs if j.robot == "as drawn"]) == len(sc.GROUND_SLOPES_DEG)  # once, not per seed
+    assert {(j.build_seed, j.calibration_path) for j in built} == set(cal.items())
+    assert {j.build_family for j in built} == {"validation"}
+    failed = [sc.failed_row(j, j.calibration_path) for j in built if j.build_seed == 8]
+    ok = [{**sc.failed_row(j, ""), "calibration_failed": False, "success": True, "outcome": "done",
+           "inclination_error_deg": 0.1, "yaw_error_deg": 1.0} for j in built if j.build_seed == 3]
+    result = sc.summarise("ground", ok + failed)["as built calibrated"]
+    assert (result["passed"], result["runs"]) == (len(ok), len(ok) + len(failed))
+    table = sc.format_table("ground", {"as built calibrated": result})
+    assert "build seed 8: calibration failed, its runs fail" in table
