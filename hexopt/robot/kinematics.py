@@ -63,6 +63,12 @@ def foot_position_expr(link: lk.Linkage, side: int, hip_position, knee, hip):
         Knee angle θ and hip angle φ, rad.
     """
     v, w = lk.tip(link, knee)
+    return planar_tip_in_body_expr(link, side, hip_position, v, w, hip)
+
+
+def planar_tip_in_body_expr(link: lk.Linkage, side: int, hip_position, v, w, hip):
+    """The planar tip (v, w) (m, the leg's frame) in the body frame at hip angle φ = ``hip``
+    (rad), (3,) m (eq. 9, 17); floats or CasADi symbols."""
     r = v - link.hip_offset[0]
     return ca.vec3(hip_position[0] + side * r * ca.sin(hip),
                  hip_position[1] - side * r * ca.cos(hip),

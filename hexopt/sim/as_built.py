@@ -42,9 +42,10 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from hexopt.imu.registers import DEG, STANDARD_GRAVITY
+from hexopt.robot import fourbar
 from hexopt.robot import linkage as lk
 from hexopt.robot import tilt
-from hexopt.robot.kinematics import foot_position_expr
+from hexopt.robot.kinematics import foot_position_expr, planar_tip_in_body_expr
 from hexopt.robot.leg_kinds import SERIAL_3DOF
 from hexopt.robot.servo import PCA9685_OSCILLATOR_TOLERANCE, STANDARD_SERVO_STALL_TORQUE_NM
 from hexopt.sim.servo_model import S3111, actual_angle  # noqa: F401 (re-exported)
@@ -508,9 +509,14 @@ class AsBuilt:
 
     def foot_position(self, model, i: int, knee: float, hip: float) -> np.ndarray:
         """Tip of leg ``i`` (index in ``model.leg_names``) as built, body frame, m, for true
-        joint angles (rad)."""
-        return np.asarray(foot_position_expr(self.linkages[i], model.legs[i].side,
-                                             self.hip_positions[i], knee, hip), float)
+        joint angles (rad). A four-bar with FD ≠ EG (the validation family) is closed as
+        built (:func:`hexopt.robot.fourbar.pose`: its foot bar turns with the thigh); with
+        FD = EG the model's eqs. 3–9 bit for bit."""
+        link, side, hip_position = self.linkages[i], model.legs[i].side, self.hip_positions[i]
+        if getattr(model, "leg_kind", None) == SERIAL_3DOF or fourbar.is_parallelogram(link):
+            return np.asarray(foot_position_expr(link, side, hip_position, knee, hip), float)
+        v, w = fourbar.tip(link, knee)
+        return np.asarray(planar_tip_in_body_expr(link, side, hip_position, v, w, hip), float)
 
     def feet(self, model, knees, hips) -> np.ndarray:
         """All six tips as built (6, 3), body frame, m."""
@@ -525,13 +531,22 @@ class AsBuilt:
                        mount_position=tuple(float(x) for x in self.hip_positions[i]))
 
     def arm_angle(self, i: int, knee: float) -> float:
-        """Arm hinge angle β (rad, near π) of leg ``i`` as built for true knee θ (rad)."""
+        """Arm hinge angle β (rad, near π) of leg ``i`` as built for true knee θ (rad): the
+        direction of the rocker's arm D->F, which the knee servo drives through A-B-C (eqs.
+        3–5), whatever FD − EG; the bar E->G turns with it only in a parallelogram
+        (:meth:`fourbar_pose`)."""
         return lk.wrap_near(float(lk.arm_angle(self.linkages[i], knee)), math.pi)
 
     def knee_from_arm(self, model, i: int, beta: float) -> float:
-        """True knee angle θ (rad) of leg ``i`` as built whose arm is at β (rad)."""
+        """True knee angle θ (rad) of leg ``i`` as built whose rocker arm D->F is at β (rad)
+        (eqs. 12–15 involve only the rocker: exact for FD ≠ EG too)."""
         lo, hi = model.legs[i].knee_limits
         return lk.wrap_near(float(lk.knee_from_arm(self.linkages[i], beta)), (lo + hi) / 2)
+
+    def fourbar_pose(self, i: int, knee: float) -> fourbar.FourBarPose:
+        """Leg ``i``'s four-bar as built at true knee θ (rad): the rocker at
+        :meth:`arm_angle`, the bar E->G, the foot bar's turn and the tip, (v, w) frame."""
+        return fourbar.pose(self.linkages[i], self.arm_angle(i, knee))
 
 
 def _uniform(rng, half, shape=None):
@@ -761,7 +776,10 @@ class ArmToKnee:
     angle β, fast enough for every physics step (a table of the exact linkage functions).
 
     The knee servo's torque reaches MuJoCo's arm hinge by virtual work, τ_β = τ_θ · dθ/dβ,
-    and the hinge speed reaches the servo as ω_θ = dθ/dβ · β̇. The table samples
+    and the hinge speed reaches the servo as ω_θ = dθ/dβ · β̇. The arm hinge is the rocker's
+    (β the direction of D->F, :meth:`AsBuilt.arm_angle`): at E for a parallelogram, where the
+    bar E->G turns with the rocker, at D when the twin closes a four-bar with FD ≠ EG
+    (:mod:`hexopt.sim.mjcf`), so θ(β) is the A-B-C-D four-bar's alone in both. The table samples
     :meth:`AsBuilt.knee_from_arm` on ``n`` points over the arm angles of the knee limits
     ± ``margin``; dθ/dβ is the table's central difference; both are interpolated linearly
     (error < 1e-5 rad in θ and < 3e-4 relative in dθ/dβ for the reference linkage at

@@ -26,6 +26,19 @@ Bodies (names used by :class:`hexopt.sim.Twin`)::
                       keeps its orientation (the parallelogram DFGE); sphere geom "<L>_tip"
                       centred on the tip H
 
+A leg whose four-bar as built has FD ≠ EG (the validation family: :func:`closes_loop`) is a
+closed loop instead (:func:`_loop_leg_bodies`, :mod:`hexopt.robot.fourbar`)::
+
+      <L>_hip
+        <L>_arm       the rocker, at D; hinge "<L>_arm" (angle β of D->F); site "<L>_F"
+        <L>_bar       at E; hinge "<L>_bar" (angle β_G of E->G)
+          <L>_foot    at G; hinge "<L>_foot" (ζ − β_G: the foot bar's turn ζ from D-E's
+                      direction); "<L>_tip" as above; site "<L>_foot_F" at its F
+      connect equality "<L>_fourbar": site "<L>_F" on "<L>_foot_F"
+
+so the actuated hinge "<L>_arm" is always the rocker's angle β (eqs. 3–5), which
+:class:`hexopt.sim.as_built.ArmToKnee` and :meth:`hexopt.sim.Twin.joint_angles` read.
+
 The hip body's axes are (v, w-plane normal, w) = (x', y', z') with x' = the leg's v axis at
 φ = 0 (body −y for a left leg, +y for a right leg: the mirror image), z' = up. Inside it the
 linkage's planar coordinates (v, w) relative to the hip frame origin (hip_offset) are (x', z'),
@@ -52,6 +65,7 @@ import math
 import numpy as np
 
 from hexopt.imu.registers import STANDARD_GRAVITY
+from hexopt.robot import fourbar
 from hexopt.robot import linkage as lk
 from hexopt.robot import tilt
 from hexopt.robot.kinematics import feet
@@ -140,7 +154,9 @@ def initial_qpos(model, inclination: float, yaw: float, knees, hips, config: Twi
     stand's top, parallel to it).
 
     Layout: root (3 position + 4 quaternion), then per leg in ``model.leg_names`` order
-    hip φ, arm β, foot −β. ``knees``, ``hips``: the true joint angles (rad); ``build``: the
+    hip φ, arm β, foot −β; a leg whose four-bar is closed as built (:func:`closes_loop`) has
+    hip φ, rocker β, bar β_G, foot ζ − β_G instead (:func:`hexopt.robot.fourbar.pose`: the
+    loop closed at t = 0). ``knees``, ``hips``: the true joint angles (rad); ``build``: the
     robot as built (its geometry places the feet), None: the model.
     """
     knees = np.asarray(knees, dtype=float)
@@ -151,8 +167,28 @@ def initial_qpos(model, inclination: float, yaw: float, knees, hips, config: Twi
     q = body_placement(model, inclination, yaw, tips, config, build, stand)
     for i, (k, h) in enumerate(zip(knees, hips)):
         beta = arm_joint_angle(model, float(k)) if build is None else build.arm_angle(i, float(k))
-        q += [float(h), beta, -beta]
+        if build is not None and closes_loop(build.linkages[i]):
+            p = build.fourbar_pose(i, float(k))
+            q += [float(h), beta, p.bar, p.foot_turn - p.bar]
+        else:
+            q += [float(h), beta, -beta]
     return np.array(q)
+
+
+def closes_loop(link) -> bool:
+    """True when the twin builds this leg's four-bar D-F-G-E as a closed loop (FD ≠ EG as
+    built); False: the parallelogram's joint equality (the model file, the standard family)."""
+    return not fourbar.is_parallelogram(link)
+
+
+def _servo_qpos(model, build, qpos0) -> list:
+    """The initial (hip φ, arm β) of each leg, ``model.leg_names`` order, from ``qpos0``
+    (:func:`initial_qpos`'s layout: 3 or 4 hinges a leg)."""
+    out, a = [], 7
+    for i in range(len(model.legs)):
+        out += [qpos0[a], qpos0[a + 1]]
+        a += 4 if build is not None and closes_loop(build.linkages[i]) else 3
+    return out
 
 
 def twin_mjcf(model, inclination: float, yaw: float, stance_knees, stance_hips,
@@ -186,12 +222,13 @@ def twin_mjcf(model, inclination: float, yaw: float, stance_knees, stance_hips,
     loaded = build is not None and not build.spec.rigid_servos
     qpos0 = initial_qpos(model, inclination, yaw, stance_knees, stance_hips, config, build,  # 1. start pose
                          stand)
-    legs = "".join(_leg_bodies(model, leg, config, *_leg_geometry(model, i, build))          # 2. leg trees
-                   for i, leg in enumerate(model.legs))
-    equality = "\n".join(_parallelogram(leg.name, config) for leg in model.legs)             # 3. closed loops
+    geometry = [_leg_geometry(model, i, build) for i in range(len(model.legs))]
+    legs = "".join(_leg_bodies(model, leg, config, *g)                                       # 2. leg trees
+                   for leg, g in zip(model.legs, geometry))
+    equality = "\n".join(_fourbar_equality(leg.name, config, link)                           # 3. closed loops
+                         for leg, (link, _) in zip(model.legs, geometry))
     actuators = "\n".join(_servo_actuators(leg.name, config, loaded) for leg in model.legs)  # 4. servos
-    ctrl0 = [0.0 if loaded else qpos0[7 + 3 * i + j]                                      # 5. hold the pose
-             for i in range(len(model.legs)) for j in (0, 1)]
+    ctrl0 = [0.0 if loaded else a for a in _servo_qpos(model, build, qpos0)]               # 5. hold the pose
     return _document(model, config, world_from_ground(inclination, yaw), qpos0, legs,        # 6. the file
                      equality, actuators, ctrl0, build, ground_turns, terrain, stand)
 
@@ -205,7 +242,10 @@ def _leg_geometry(model, i: int, build):
 
 def _leg_bodies(model, leg, c: TwinConfig, link, hip_position) -> str:
     """One leg's kinematic tree: hip (yaw hinge), parallelogram arm (β), foot link (−β), tip;
-    ``link`` its linkage and ``hip_position`` (m, body frame) its hip frame origin."""
+    ``link`` its linkage and ``hip_position`` (m, body frame) its hip frame origin. A four-bar
+    closed as built: :func:`_loop_leg_bodies`."""
+    if closes_loop(link):
+        return _loop_leg_bodies(leg, c, link, hip_position)
     av, aw = link.hip_offset
     ev, ew = link.E
     gh = (-link.GH * math.sin(link.foot_angle), 0.0, -link.GH * math.cos(link.foot_angle))
@@ -226,6 +266,52 @@ def _leg_bodies(model, leg, c: TwinConfig, link, hip_position) -> str:
         </body>
       </body>
     </body>"""
+
+
+def _loop_leg_bodies(leg, c: TwinConfig, link, hip_position) -> str:
+    """One leg whose four-bar D-F-G-E is a closed loop (FD ≠ EG): under the hip, the rocker
+    "<L>_arm" hinged at D (the actuated hinge, angle β of D->F; site "<L>_F" at F) and the bar
+    "<L>_bar" hinged at E (angle β_G of E->G), carrying the foot bar "<L>_foot" hinged at G
+    (angle ζ − β_G, so that at ζ = 0 the bar's F-G is parallel to D-E; site "<L>_foot_F" at
+    its F, |FG| = |DE|) and the tip. The equality "<L>_fourbar" pins the two F sites together.
+    The arm's mass is split between the rocker and the bar (the twin's total is unchanged)."""
+    av, aw = link.hip_offset
+    (dv, dw), (ev, ew) = link.D, link.E
+    gh = (-link.GH * math.sin(link.foot_angle), 0.0, -link.GH * math.cos(link.foot_angle))
+    gf = (dv - ev, 0.0, dw - ew)
+    n, s = leg.name, leg.side
+    hip_quat = quat_from_matrix(_rz(-s * math.pi / 2))
+    half = c.arm_mass_kg / 2
+    return f"""
+    <body name="{n}_hip" pos="{_f(hip_position)}" quat="{_f(hip_quat)}">
+      <joint name="{n}_hip" type="hinge" axis="0 0 1" class="leg"/>
+      <geom name="{n}_hip_geom" type="box" size="0.01 0.01 0.01" mass="{c.hip_mass_kg:.12g}" class="visual"/>
+      <body name="{n}_arm" pos="{_f((dv - av, 0.0, dw - aw))}">
+        <joint name="{n}_arm" type="hinge" axis="0 -1 0" class="leg"/>
+        <geom name="{n}_arm_geom" type="capsule" fromto="0 0 0 {link.FD:.12g} 0 0" size="0.003" mass="{half:.12g}" class="visual"/>
+        <site name="{n}_F" pos="{link.FD:.12g} 0 0" size="0.001"/>
+      </body>
+      <body name="{n}_bar" pos="{_f((ev - av, 0.0, ew - aw))}">
+        <joint name="{n}_bar" type="hinge" axis="0 -1 0" class="leg"/>
+        <geom name="{n}_bar_geom" type="capsule" fromto="0 0 0 {link.EG:.12g} 0 0" size="0.003" mass="{half:.12g}" class="visual"/>
+        <body name="{n}_foot" pos="{link.EG:.12g} 0 0">
+          <joint name="{n}_foot" type="hinge" axis="0 -1 0" class="leg"/>
+          <geom name="{n}_foot_geom" type="capsule" fromto="0 0 0 {_f(gh)}" size="0.003" mass="{c.foot_mass_kg:.12g}" class="visual"/>
+          <geom name="{n}_tip" type="sphere" pos="{_f(gh)}" size="{c.foot_radius_m:.12g}" mass="1e-4" class="foot"/>
+          <site name="{n}_tip" pos="{_f(gh)}" size="0.001"/>
+          <site name="{n}_foot_F" pos="{_f(gf)}" size="0.001"/>
+        </body>
+      </body>
+    </body>"""
+
+
+def _fourbar_equality(n: str, c: TwinConfig, link) -> str:
+    """Leg ``n``'s four-bar constraint: the parallelogram's joint equality, or, for a loop
+    closed as built, the ``connect`` of the rocker's F to the foot bar's F."""
+    if not closes_loop(link):
+        return _parallelogram(n, c)
+    return (f'    <connect name="{n}_fourbar" site1="{n}_F" site2="{n}_foot_F" '
+            f'solref="{_f(c.equality_solref)}" solimp="{_f(c.equality_solimp)}"/>')
 
 
 def _parallelogram(n: str, c: TwinConfig) -> str:
