@@ -776,10 +776,11 @@ class ArmToKnee:
     angle β, fast enough for every physics step (a table of the exact linkage functions).
 
     The knee servo's torque reaches MuJoCo's arm hinge by virtual work, τ_β = τ_θ · dθ/dβ,
-    and the hinge speed reaches the servo as ω_θ = dθ/dβ · β̇. The arm hinge is the rocker's
-    (β the direction of D->F, :meth:`AsBuilt.arm_angle`): at E for a parallelogram, where the
-    bar E->G turns with the rocker, at D when the twin closes a four-bar with FD ≠ EG
-    (:mod:`hexopt.sim.mjcf`), so θ(β) is the A-B-C-D four-bar's alone in both. The table samples
+    and the hinge speed reaches the servo as ω_θ = dθ/dβ · β̇. The arm hinge's angle is the
+    rocker's, β of D->F (:meth:`AsBuilt.arm_angle`): the hinge at E of the bar E->G, which turns
+    with the rocker in a parallelogram, or the rocker's own hinge at D where the twin closes a
+    four-bar with FD ≠ EG (:mod:`hexopt.sim.mjcf`); θ(β) is the A-B-C-D four-bar's alone in
+    both, so the table is exact for either. The table samples
     :meth:`AsBuilt.knee_from_arm` on ``n`` points over the arm angles of the knee limits
     ± ``margin``; dθ/dβ is the table's central difference; both are interpolated linearly
     (error < 1e-5 rad in θ and < 3e-4 relative in dθ/dβ for the reference linkage at
