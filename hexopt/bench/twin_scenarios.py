@@ -180,23 +180,7 @@ def format_table(scenario: str, result: dict) -> str:
     slopes = ", ".join(f"{x:g}" for x in GROUND_SLOPES_DEG) if scenario == "ground" else f"{SLOPE_DEG:g}"
     lines = [f"twin-bench --scenario {scenario}: {slopes} deg slope, band +-{BAND_DEG:g} deg"]
     if scenario == "ground":
-        lines.append("target: |inclination error| <= 0.3 deg; |yaw error| <= 3 deg on slopes >= 5 deg")
-        lines.append(f"{'robot':>20} {'build':>7} {'slope':>6} {'yaw':>7} {'outcome':>9} {'incl est':>8} {'err':>7} "
-                     f"{'yaw est':>8} {'err':>7} {'margin mm':>9} {'pass':>5}")
-        for robot, r in result.items():
-            for x in _ran(r["rows"]):
-                lines.append(f"{robot:>20} {f(x.get('build_seed'), '{}'):>7} {x['slope_deg']:>6.1f} "
-                             f"{x['yaw_deg']:>7.1f} {x['outcome']:>9} "
-                             f"{f(x['ground_inclination_deg']):>8} {f(x['inclination_error_deg'], '{:+.3f}'):>7} "
-                             f"{f(x['ground_yaw_deg'], '{:.1f}'):>8} {f(x['yaw_error_deg'], '{:+.2f}'):>7} "
-                             f"{f(x['stability_margin_mm'], '{:.1f}'):>9} {'yes' if x['pass'] else 'NO':>5}")
-        for robot, r in result.items():
-            rows_ = r["rows"]
-            inc = [abs(x["inclination_error_deg"]) for x in rows_ if x["inclination_error_deg"] is not None]
-            yaw = [abs(x["yaw_error_deg"]) for x in rows_ if x["yaw_error_deg"] is not None
-                   and x["slope_deg"] >= TARGETS["ground_yaw_min_slope_deg"]]
-            lines.append(f"{robot}: max |inclination error| {max(inc, default=float('nan')):.3f} deg, "
-                         f"max |yaw error| (slope >= 5) {max(yaw, default=float('nan')):.2f} deg")
+        lines += _ground_lines(result, f)
     elif scenario == "hold":
         lines.append(f"ground {HOLD_MOTION}, hold {HOLD_S:g} s; target true tilt rms <= 0.2, max <= 0.5 deg")
         lines.append(f"{'robot':>20} {'yaw':>7} {'ok':>4} {'relevels':>8} {'IMU rms/max':>13} "
@@ -237,6 +221,28 @@ def format_table(scenario: str, result: dict) -> str:
         lines += [f"{robot}: build seed {bs}: calibration failed, its runs fail: {msg}" for bs, msg in failed.items()]
         lines.append(f"{robot}: {r['passed']}/{r['runs']} meet the target")
     return "\n".join(lines)
+
+
+def _ground_lines(result: dict, f) -> list:
+    """The ground scenario's lines: one per run, then each robot's largest errors."""
+    lines = ["target: |inclination error| <= 0.3 deg; |yaw error| <= 3 deg on slopes >= 5 deg"]
+    lines.append(f"{'robot':>20} {'build':>7} {'slope':>6} {'yaw':>7} {'outcome':>9} {'incl est':>8} {'err':>7} "
+                 f"{'yaw est':>8} {'err':>7} {'margin mm':>9} {'pass':>5}")
+    for robot, r in result.items():
+        for x in _ran(r["rows"]):
+            lines.append(f"{robot:>20} {f(x.get('build_seed'), '{}'):>7} {x['slope_deg']:>6.1f} "
+                         f"{x['yaw_deg']:>7.1f} {x['outcome']:>9} "
+                         f"{f(x['ground_inclination_deg']):>8} {f(x['inclination_error_deg'], '{:+.3f}'):>7} "
+                         f"{f(x['ground_yaw_deg'], '{:.1f}'):>8} {f(x['yaw_error_deg'], '{:+.2f}'):>7} "
+                         f"{f(x['stability_margin_mm'], '{:.1f}'):>9} {'yes' if x['pass'] else 'NO':>5}")
+    for robot, r in result.items():
+        rows_ = r["rows"]
+        inc = [abs(x["inclination_error_deg"]) for x in rows_ if x["inclination_error_deg"] is not None]
+        yaw = [abs(x["yaw_error_deg"]) for x in rows_ if x["yaw_error_deg"] is not None
+               and x["slope_deg"] >= TARGETS["ground_yaw_min_slope_deg"]]
+        lines.append(f"{robot}: max |inclination error| {max(inc, default=float('nan')):.3f} deg, "
+                     f"max |yaw error| (slope >= 5) {max(yaw, default=float('nan')):.2f} deg")
+    return lines
 
 
 def _ran(rows: list) -> list:
