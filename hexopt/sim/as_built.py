@@ -563,10 +563,12 @@ def _random_rotation(rng, max_angle_rad: float) -> np.ndarray:
 def _linkage_as_cut(link: lk.Linkage, rng, tol_m: float) -> lk.Linkage:
     """One leg's linkage with every length and pivot coordinate off by up to ``tol_m``.
 
-    The rocker D-I-C is one part (DC = √(IC² + ID²) follows from its two hole offsets); the
-    parallelogram keeps FD = EG (idealisation: a mismatch δ would turn the foot link by
-    ≈ δ/|DE| as the knee moves, 0.3° for 0.2 mm); the foot bar F-G-H stays parallel to DE,
-    so its lean follows the direction of D − E, plus the foot hole's offset from the bar.
+    The rocker D-I-C is one part (DC = √(IC² + ID²) follows from its two hole offsets); here
+    the parallelogram keeps FD = EG, so the foot bar F-G-H stays parallel to DE and its lean
+    follows the direction of D − E, plus the foot hole's offset from the bar. (A mismatch δ
+    turns the foot bar by ≈ δ/|DE| as the knee moves: the validation family draws one,
+    :func:`_with_validation_figures`, and the twin closes that loop, :mod:`hexopt.robot.fourbar`;
+    the standard family, whose robots the calibration describes, does not.)
     """
     d = lambda: float(_uniform(rng, tol_m))  # noqa: E731
     IC, ID = link.IC + d(), link.ID + d()
