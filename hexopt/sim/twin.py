@@ -82,6 +82,7 @@ from hexopt.robot.leg_kinds import SERIAL_3DOF
 from hexopt.sim import mjcf
 from hexopt.sim.as_built import conditions_rng, die_temperature, draw_run_conditions
 from hexopt.sim.config import TwinConfig
+from hexopt.sim.terrain import floor_for_run
 from hexopt.sim.twin_imu import DLPF_BANDWIDTH_HZ, ImuSignal  # noqa: F401 - DLPF_BANDWIDTH_HZ re-exported
 from hexopt.sim.twin_servos import ServoDrive, pca9685_boards, place_servos, servo_bank
 
@@ -255,9 +256,11 @@ class Twin(_RodLinkageLegs):
     def __init__(self, model, *, inclination, yaw, seed=0, config=TwinConfig(), stance=None,
                  build=None, ground_motion=None, terrain=None, stand=None, ambient_c=None):
         self.model = model
-        #: A ground that is not one plane (:class:`hexopt.sim.terrain.Ramp`), None: the plane
-        #: of ``inclination`` and ``yaw``.
-        self.terrain = terrain
+        #: A ground that is not one plane (:class:`hexopt.sim.terrain.Ramp`; a build whose
+        #: family has an uneven floor: :class:`hexopt.sim.terrain.UnevenFloor` on the ramp or
+        #: on the plane, its bumps drawn from the run seed), None: the plane of ``inclination``
+        #: and ``yaw``.
+        self.terrain = floor_for_run(terrain, build, seed, inclination, yaw, ground_motion)
         #: A box under the body (:class:`hexopt.sim.stand.Stand`): the body rests on it, legs in
         #: the air; None: the robot stands on its feet.
         self.stand = stand

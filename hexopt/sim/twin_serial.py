@@ -118,12 +118,12 @@ class SerialTwin(Twin):
         """Names of the leg links' capsules (coxa, femur, tibia; not the feet) in contact with
         the ground now: a knee or a femur the pose drove into it."""
         d, m = self.mj_data, self.mj_model
-        ground = m.geom("ground").id if self.terrain is None else None
+        ground = m.geom("ground").id  # the plane, or a terrain's height field
         out = set()
         for k in range(d.ncon):
             c = d.contact[k]
             pair = (int(c.geom1), int(c.geom2))
             for g, other in (pair, pair[::-1]):
-                if g in self._link_geoms and (ground is None or other == ground):
+                if g in self._link_geoms and other == ground:
                     out.add(m.geom(g).name)
         return sorted(out)
