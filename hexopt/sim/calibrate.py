@@ -15,6 +15,17 @@ power-on come from the calibration's own stream
 runs': the same ``--seed`` no longer means the same temperature. (Drawing the second placement's temperature anew, as a
 fresh twin run does, put the two halves of the reversal up to 12 °C apart: up to 0.3° of
 zero-g drift between them, which the reversal then reads as the robot's own tilt.)
+
+The validation family's handling (:attr:`~hexopt.sim.as_built.AsBuiltSpec.floor_unevenness_mm`,
+``hand_turn_deg``, ``hand_spot_mm``, ``plate_reseat_deg``; all zero in the standard family,
+whose placements are exactly as above): the floor has bumps
+(:class:`hexopt.sim.terrain.UnevenFloor`, drawn once per calibration from
+``SeedSequence([seed, 0xCA1, FLOOR_STREAM])``: the same floor at every placement), and each
+placement (:func:`draw_placements`, from ``SeedSequence([seed, 0xCA1, HANDLING_STREAM])``) is
+turned off its nominal heading by a hand turn, set down off the spot (the floor's bumps
+shifted under the robot, which the twin keeps at its origin) and, on the stand, seats the
+plate with an extra tilt (:func:`hexopt.sim.stand.reseated`). The procedure still believes
+the nominal heading.
 """
 
 from __future__ import annotations
@@ -34,6 +45,92 @@ FLOOR_INCLINATION = math.radians(0.5)
 TURN_S = 30.0
 #: The placements, in order: (where, heading) — the stand's reversal, then the floor's.
 PLACEMENTS = tuple(("stand", h) for h in pl.HEADINGS) + tuple(("floor", h) for h in pl.HEADINGS)
+#: Tag of the calibration's stream of hand placements (ASCII "hand"): its own, so the floor's
+#: slope direction and every other draw stay as they were.
+HANDLING_STREAM = 0x68616E64
+#: Half the side of the calibration floor's height field, m (the robot stays at its spot).
+FLOOR_HALF_M = 0.5
+
+
+@dataclass(frozen=True)
+class Placement:
+    """One placing of the robot by hand (:data:`PLACEMENTS`, :func:`draw_placements`).
+
+    Attributes
+    ----------
+    where : str
+        ``"stand"`` or ``"floor"``.
+    heading : float
+        The nominal heading, rad: what the procedure believes.
+    turn : float
+        The hand turn: the heading's error, rad (the twin's yaw is the floor's plus
+        ``heading + turn``).
+    spot : tuple of 2 float
+        Where the robot is set down from the spot, floor frame (x uphill), m.
+    reseat : numpy.ndarray, shape (3, 3)
+        The plate's extra tilt on the stand at this placing (:func:`hexopt.sim.stand.reseat_tilt`).
+    """
+
+    where: str
+    heading: float
+    turn: float
+    spot: tuple
+    reseat: np.ndarray
+
+
+def draw_placements(seed: int, spec) -> tuple:
+    """The calibration's :class:`Placement` s, in :data:`PLACEMENTS` order, for run seed
+    ``seed`` and the build family ``spec`` (:class:`~hexopt.sim.as_built.AsBuiltSpec`; None:
+    the robot as drawn, no handling errors): per placement, in this order, the hand turn
+    uniform in ±``hand_turn_deg``, the spot uniform in the disc of ``hand_spot_mm`` (radius
+    √u, direction uniform) and the plate's re-seat (:func:`hexopt.sim.stand.reseat_tilt`),
+    five draws each whatever the figures (zero: no error)."""
+    from hexopt.sim.stand import reseat_tilt
+
+    turn_max = 0.0 if spec is None else math.radians(spec.hand_turn_deg)
+    spot_max = 0.0 if spec is None else 1e-3 * spec.hand_spot_mm
+    reseat_max = 0.0 if spec is None else spec.plate_reseat_deg
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xCA1, HANDLING_STREAM]))
+    out = []
+    for where, heading in PLACEMENTS:
+        turn = float(rng.uniform(-turn_max, turn_max))
+        r, phi = spot_max * math.sqrt(rng.uniform()), rng.uniform(-math.pi, math.pi)
+        out.append(Placement(where, heading, turn, (r * math.cos(phi), r * math.sin(phi)),
+                             reseat_tilt(rng, reseat_max)))
+    return tuple(out)
+
+
+def calibration_floor(seed: int, spec):
+    """The calibration's uneven floor's :class:`~hexopt.sim.terrain.Bumps` (the same at every
+    placement), from ``SeedSequence([seed, 0xCA1, FLOOR_STREAM])``; None for a flat floor
+    (``spec`` None or its ``floor_unevenness_mm`` 0)."""
+    from hexopt.sim.terrain import FLOOR_STREAM, Bumps
+
+    if spec is None or spec.floor_unevenness_mm <= 0:
+        return None
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xCA1, FLOOR_STREAM]))
+    return Bumps.draw(rng, 1e-3 * spec.floor_unevenness_mm, FLOOR_HALF_M * math.sqrt(2.0) + 0.05)
+
+
+def placement_twin(model, build, placement: Placement, floor_yaw: float, seed: int, stand, bumps=None):
+    """The twin of one placement (:class:`Placement`): on the floor's slope
+    (:data:`FLOOR_INCLINATION`, uphill ``floor_yaw`` + heading + hand turn from the robot's
+    heading), on the stand or on its feet, on ``bumps`` (shifted by the spot) or the plane,
+    the plate re-seated on the stand. ``seed``: the placement's run seed."""
+    from hexopt.sim import Twin
+    from hexopt.sim.stand import reseated
+    from hexopt.sim.terrain import Plane, UnevenFloor
+
+    yaw = floor_yaw + placement.heading
+    if placement.turn != 0.0:
+        yaw += placement.turn
+    on_stand = placement.where == "stand"
+    if on_stand and build is not None and build.spec.plate_reseat_deg > 0:
+        build = reseated(build, placement.reseat)
+    floor = None if bumps is None else UnevenFloor(Plane(FLOOR_INCLINATION, yaw, FLOOR_HALF_M), bumps,
+                                                   yaw, placement.spot)
+    return Twin(model, inclination=FLOOR_INCLINATION, yaw=yaw, seed=seed, build=build,
+                stand=stand if on_stand else None, terrain=floor)
 
 
 def stance_feet(model) -> np.ndarray:
@@ -106,7 +203,6 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
     """
     from hexopt.imu import MPU6050
     from hexopt.servo import ServoMap
-    from hexopt.sim import Twin
     from hexopt.sim.as_built import RunConditions, conditions_rng, draw_run_conditions
     from hexopt.sim.level_run import twin_build
     from hexopt.sim.session import servo_driver
@@ -118,9 +214,11 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
     floor_yaw = float(np.random.default_rng([seed, 0xCA1]).uniform(-math.pi, math.pi))
     recording, sim_time, self_test, serial_number = Recording(), 0.0, None, None
     conditions = None if build is None else draw_run_conditions(build.spec, conditions_rng(seed, "calibration"))
-    for k, (place, heading) in enumerate(PLACEMENTS):
-        with Twin(model, inclination=FLOOR_INCLINATION, yaw=floor_yaw + heading,
-                  seed=seed + 1000 * k, build=build, stand=stand if place == "stand" else None) as twin:
+    spec = None if build is None else build.spec
+    bumps = calibration_floor(seed, spec)
+    for k, placement in enumerate(draw_placements(seed, spec)):
+        place, heading = placement.where, placement.heading
+        with placement_twin(model, build, placement, floor_yaw, seed + 1000 * k, stand, bumps) as twin:
             if conditions is not None:  # the same IMU, still powered: its temperature runs on
                 twin.conditions = conditions
                 # the gyro's turn-on bias is drawn anew with the placement's seed; its drift

@@ -13,16 +13,22 @@ body box's bottom face, turned by the build's :attr:`~hexopt.sim.as_built.AsBuil
 
 Idealisations (written down): the stand is rigid and its top exactly flat; the plate's
 unevenness is one tilt (:attr:`~hexopt.sim.as_built.AsBuiltSpec.plate_tilt_deg`), the same
-at both headings (a real plate resting on a real box may rock onto other high spots when
-turned).
+at both headings in the standard family. In the validation family the plate seats anew at
+each placing (:attr:`~hexopt.sim.as_built.AsBuiltSpec.plate_reseat_deg`, :func:`reseated`):
+an extra tilt about a horizontal axis, a real plate rocking onto other high spots when
+turned. The stand rests on the floor's plane, not on its bumps (an uneven floor,
+:class:`hexopt.sim.terrain.UnevenFloor`, tilts a real stand once; it is not moved between
+the reversal's two headings).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from hexopt.robot import tilt
 from hexopt.robot.kinematics import feet
 from hexopt.sim.mjcf import quat_from_matrix
 
@@ -70,3 +76,21 @@ class Stand:
         quat = " ".join(f"{v:.12g}" for v in quat_from_matrix(R_g))
         return (f'    <geom name="stand" type="box" size="{self.top_m / 2:.12g} {self.top_m / 2:.12g} '
                 f'{half:.12g}" pos="{pos}" quat="{quat}"\n          {contact}/>\n')
+
+
+def reseat_tilt(rng: np.random.Generator, max_deg: float) -> np.ndarray:
+    """The extra tilt (3, 3) of one placing of the plate on the stand, body frame: by an angle
+    uniform in [0, ``max_deg``] (°) about a horizontal axis (body x-y) of direction uniform
+    in [−π, π), two draws from ``rng`` in that order (the identity for ``max_deg`` 0)."""
+    axis = rng.uniform(-math.pi, math.pi)
+    angle = rng.uniform(0.0, math.radians(max_deg))
+    return tilt.axis_angle([math.cos(axis), math.sin(axis), 0.0], angle)
+
+
+def reseated(build, extra):
+    """``build`` with its plate seated by the extra tilt ``extra`` (3, 3) on top of its own
+    :attr:`~hexopt.sim.as_built.AsBuilt.plate_tilt` (``extra @ plate_tilt``: plate underside
+    → body frame), for one placing on the stand; everything else the build's own. The twin
+    builds its plate from ``plate_tilt`` (:mod:`hexopt.sim.mjcf`); the calibration's truth
+    stays the build's (the level reference is the body frame's, not the plate's)."""
+    return replace(build, plate_tilt=np.asarray(extra, float) @ build.plate_tilt)
