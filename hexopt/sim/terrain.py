@@ -168,6 +168,9 @@ BUMP_CELL_M = 0.03
 #: Half the side of the square the bumps' heights are drawn over, floor frame, m (it covers a
 #: height field of ``half_size_m`` 1 m turned by any yaw and shifted by a hand's spot).
 BUMP_HALF_M = 1.5
+#: Half the side of the uneven floor's height field on the twin's plane, about the robot, m:
+#: a walk of the command line's default 1 m in any direction stays on it.
+PLANE_FLOOR_HALF_M = 1.5
 
 
 @dataclass(frozen=True)
@@ -350,7 +353,7 @@ def floor_for_run(terrain, build, seed, inclination: float, yaw: float, ground_m
     twin's plane geom), unless the robot's family has an uneven floor
     (``build.spec.floor_unevenness_mm`` > 0) and ``terrain`` is not one already: then
     :class:`UnevenFloor` on ``terrain`` (a :class:`Ramp` or :class:`Plane`) or on the twin's
-    plane (±1 m about the origin), its bumps from ``SeedSequence([seed, FLOOR_STREAM])``
+    plane (:data:`PLANE_FLOOR_HALF_M` about the origin), its bumps from ``SeedSequence([seed, FLOOR_STREAM])``
     (``seed`` the run seed).
 
     Raises
@@ -364,7 +367,7 @@ def floor_for_run(terrain, build, seed, inclination: float, yaw: float, ground_m
     if ground_motion is not None:
         raise ValueError("a moving ground is a flat slab: it cannot be the uneven floor of "
                          f"floor_unevenness_mm = {build.spec.floor_unevenness_mm:g}")
-    base = Plane(float(inclination), float(yaw)) if terrain is None else terrain
+    base = Plane(float(inclination), float(yaw), PLANE_FLOOR_HALF_M) if terrain is None else terrain
     half = float(np.linalg.norm(base.centre)) + math.sqrt(2.0) * base.half_size_m + BUMP_CELL_M
     rng = np.random.default_rng(np.random.SeedSequence(None if seed is None else [int(seed), FLOOR_STREAM]))
     return UnevenFloor(base, Bumps.draw(rng, amplitude, max(half, BUMP_HALF_M)), float(yaw))
