@@ -1,11 +1,12 @@
 """The validation family's floor, hand and plate on the twin: a validation robot settles with each
 foot on the floor's bump under it (the tip's height over the plane, from MuJoCo's contacts,
 against the floor's own closed form), the standard family's twin is the plane's as before (a
-short run's pose as recorded before the floor existed), and the calibration's placements use
+short run's pose and its MJCF text as recorded before the floor existed), and the calibration's placements use
 their hand turn, spot and plate re-seat."""
 
 from __future__ import annotations
 
+import hashlib
 import math
 
 import numpy as np
@@ -28,6 +29,13 @@ STANDARD_POSE = {
                 -0.018221032032723596, -0.056884405730662425, -0.0007325265184178442],
     "freenove_big_hexapod": [-0.008790442124944403, 0.0025544001521278998, 0.07948634110765214, 0.9987267650234353,
                 -0.014339285374983513, -0.048365529965190855, -9.608300551124677e-05],
+}
+
+
+#: sha256 of the same twin's MJCF text, recorded there too.
+STANDARD_MJCF_SHA256 = {
+    "paper_hexapod": "1ebfe53669acd0b47d4d3f61996039758144d98e7a34b31fdba7b865d3a8aa79",
+    "freenove_big_hexapod": "b124be9b28638d7a49611e5c1a0172156ea1dfda193d91c250747258d899b6ac",
 }
 
 
@@ -70,6 +78,7 @@ def test_another_run_seed_another_floor(model):
 def test_the_standard_family_stands_on_the_plane_as_before(model):
     with Twin(model, inclination=0.1, yaw=0.3, seed=1, build=draw(model, 3)) as twin:
         assert twin.terrain is None and "hfield" not in twin.xml
+        assert hashlib.sha256(twin.xml.encode()).hexdigest() == STANDARD_MJCF_SHA256[model.name]
         twin.settle(0.3)
         np.testing.assert_allclose(twin.mj_data.qpos[:7], STANDARD_POSE[model.name], rtol=0, atol=1e-9)
 
