@@ -14,9 +14,10 @@ Per family: the robots the gate refused (failures, counted, never dropped), the 
 reference's error (the angle between the fitted and the true reference: median, 95th
 percentile), the share of robots whose reference lies within 2σ on both axes (the stated σ
 covers the error when that share is ≥ 95 %), each joint kind's gains' rms error over the six
-legs with and without their common mode (a common gain change reads like the accelerometer's
-sensitivity: the tilts see only the product, docs/calibration.md), the share of joints within
-2σ, and the fit's residual. The robots of one sweep run through the sweep executor
+legs, without their common mode (a common gain change reads like the accelerometer's
+sensitivity: the tilts see only the product, docs/calibration.md) and on the modes the plan
+observes (:func:`observed_errors`: the error's part outside the file's ``[unobserved]``
+combinations), the share of joints within 2σ, and the fit's residual. The robots of one sweep run through the sweep executor
 (``--jobs``, ``--scheduler``, ``--stream``/``--resume``). Figures, not tests: nothing here
 asserts.
 
@@ -50,7 +51,53 @@ def calibration_task(task) -> dict:
            "sim_time_s": None if fit.run is None else fit.run.sim_time_s}
     if fit.calibration is not None:
         row.update(compare(report(fit.calibration, truth=fit.run.truth)))
+        row["observed"] = observed_errors(load_model(model_path), fit.estimate, row)
     return row
+
+
+def _error_vector(model, row: dict) -> np.ndarray:
+    """The errors of :func:`compare`'s ``row`` as a vector over
+    :func:`hexopt.calibration.estimate.reported`'s parameters (rad and fractions)."""
+    from hexopt.calibration.estimate import layout, reported
+
+    names = layout(model).parameter_names(model)
+    legs = list(model.leg_names)
+    out = []
+    for i in reported(model):
+        kind, _, idx = names[i].rpartition("_")
+        if names[i] in ("imu_level_roll", "imu_level_pitch"):
+            out.append(math.radians(row["level_error_deg"][names[i] == "imu_level_pitch"]))
+        elif kind == "clock_error":
+            out.append(row["clock_error"][int(idx)])
+        elif kind.endswith("_gain"):
+            out.append(row["joints"][kind[:-len("_gain")]]["gain_error"][legs[int(idx)]])
+        else:
+            out.append(math.radians(row["joints"][kind[:-len("_offset")]]["offset_error_deg"][legs[int(idx)]]))
+    return np.array(out)
+
+
+def observed_errors(model, est, row: dict) -> dict:
+    """The part of the calibration's error the plan observes: the error over the reported
+    parameters, whitened by their prior σ, projected onto the posterior's observed modes (the
+    eigenvectors of the whitened covariance whose σ is at most
+    :data:`hexopt.calibration.estimate.UNOBSERVED_RATIO` of the prior's; the others are the
+    file's ``[unobserved]`` combinations), unwhitened. ``{"<joint>_gain_rms": …,
+    "<joint>_offset_rms_deg": …}`` over the six legs."""
+    from hexopt.calibration.estimate import UNOBSERVED_RATIO, layout, prior, reported
+
+    rep = reported(model)
+    w = 1.0 / prior(model)[1][rep]
+    vals, vecs = np.linalg.eigh(est.covariance[np.ix_(rep, rep)] * np.outer(w, w))
+    seen = vecs[:, np.sqrt(np.clip(vals, 0.0, None)) <= UNOBSERVED_RATIO]
+    part = seen @ (seen.T @ (w * _error_vector(model, row))) / w
+    names = [layout(model).parameter_names(model)[i] for i in rep]
+    out = {}
+    for joint in row["joints"]:
+        g = [v for v, n in zip(part, names) if n.startswith(f"{joint}_gain_")]
+        o = [v for v, n in zip(part, names) if n.startswith(f"{joint}_offset_")]
+        out[f"{joint}_gain_rms"] = float(np.sqrt(np.mean(np.square(g))))
+        out[f"{joint}_offset_rms_deg"] = math.degrees(float(np.sqrt(np.mean(np.square(o)))))
+    return out
 
 
 def compare(rep: dict) -> dict:
@@ -103,11 +150,12 @@ def _within(errors: dict, sigmas: dict) -> list:
 
 def _joint_summary(rows: list, joint: str) -> dict:
     """One joint kind's figures over the calibrated ``rows``."""
-    gain_rms, gain_rms_diff, off_rms, gain_in, off_in = [], [], [], [], []
+    gain_rms, gain_rms_diff, off_rms, gain_in, off_in, seen = [], [], [], [], [], []
     for r in rows:
         j = r["joints"].get(joint)
         if j is None:
             continue
+        seen.append(r.get("observed", {}).get(f"{joint}_gain_rms"))
         g = np.array(list(j["gain_error"].values()))
         o = np.array(list(j["offset_error_deg"].values()))
         gain_rms.append(float(np.sqrt(np.mean(g ** 2))))
@@ -117,6 +165,8 @@ def _joint_summary(rows: list, joint: str) -> dict:
         off_in += _within(j["offset_error_deg"], j["offset_sigma_deg"])
     return {"gain_rms_error_median": _median(gain_rms), "gain_rms_error_max": max(gain_rms, default=None),
             "gain_rms_error_less_common_median": _median(gain_rms_diff),
+            "gain_rms_error_observed_median": _median(seen), "gain_rms_error_observed_max": max(
+                (v for v in seen if v is not None), default=None),
             "offset_rms_error_deg_median": _median(off_rms),
             "gain_within_share": _share(gain_in), "offset_within_share": _share(off_in)}
 
@@ -159,18 +209,18 @@ def format_table(model_name: str, summary: dict) -> str:
     """One line per family and joint kind."""
     lines = [f"twin-bench --scenario calibration: {model_name}, within = |error| <= {COVER_SIGMA:g} sigma",
              f"{'family':>10} {'robots':>6} {'refused':>7} {'level err deg med/p95':>22} {'level within':>12} "
-             f"{'joint':>6} {'gain rms med (less common)':>27} {'gains within':>12} {'offs within':>11} "
+             f"{'joint':>6} {'gain rms med: all/less common/observed':>38} {'gains within':>12} {'offs within':>11} "
              f"{'residual med/max':>17}"]
     for family, s in summary.items():
         for i, (joint, j) in enumerate(s["joints"].items() or [("-", {})]):
             head = (f"{family:>10} {s['robots']:>6} {s['refused']:>7} "
                     f"{_fmt(s['level_error_deg_median'], '.3f') + '/' + _fmt(s['level_error_deg_p95'], '.3f'):>22} "
                     f"{_fmt(s['level_within_share'], '.0%'):>12}") if i == 0 else " " * 62
-            gains = (f"{_fmt(j.get('gain_rms_error_median'), '.1%')} "
-                     f"({_fmt(j.get('gain_rms_error_less_common_median'), '.1%')})")
+            gains = "/".join(_fmt(j.get(k), ".1%") for k in (
+                "gain_rms_error_median", "gain_rms_error_less_common_median", "gain_rms_error_observed_median"))
             resid = (f"{_fmt(s['rms_residual_sigma_median'], '.2f')}/{_fmt(s['rms_residual_sigma_max'], '.2f')}"
                      if i == 0 else "")
-            lines.append(f"{head} {joint:>6} {gains:>27} {_fmt(j.get('gain_within_share'), '.0%'):>12} "
+            lines.append(f"{head} {joint:>6} {gains:>38} {_fmt(j.get('gain_within_share'), '.0%'):>12} "
                          f"{_fmt(j.get('offset_within_share'), '.0%'):>11} {resid:>17}")
         if s["clock_within_share"] is not None:
             lines.append(f"{'':>10} clocks within {COVER_SIGMA:g} sigma: {s['clock_within_share']:.0%}")

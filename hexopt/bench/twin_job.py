@@ -190,12 +190,15 @@ class TwinFit:
         The measurements and the twin's truth (None when the run faulted).
     rms_residual : float or None
         The fit's rms residual, σ (also for a refused fit).
+    estimate : hexopt.calibration.estimate.Estimate or None
+        The fit (also a refused one; None when the run faulted).
     """
 
     calibration: object
     error: str | None
     run: object
     rms_residual: float | None
+    estimate: object = None
 
 
 def fit_on_twin(model, build_seed: int, family: str = STANDARD) -> TwinFit:
@@ -213,11 +216,11 @@ def fit_on_twin(model, build_seed: int, family: str = STANDARD) -> TwinFit:
         check_fit(model, est)
     except HexoptError as exc:  # the calibration faulted or the fit failed: no calibrated rows
         return TwinFit(None, f"error: build seed {build_seed}: {exc}", run,
-                       None if est is None else float(est.rms_residual))
+                       None if est is None else float(est.rms_residual), est)
     cal = calibration_from(model, est, temperature_c=run.recording.temperature_c,
                            method=calibration_method(model, build_seed, family), magnitudes=run.recording.magnitudes,
                            imu_self_test=run.imu_self_test)
-    return TwinFit(cal, None, run, float(est.rms_residual))
+    return TwinFit(cal, None, run, float(est.rms_residual), est)
 
 
 def _keep(model, build_seed: int, family: str, text: str) -> str:

@@ -52,3 +52,32 @@ def test_summary_counts_refusals_and_separates_the_common_gain():
     assert s["rms_residual_sigma_max"] == 3.0
     table = cb.format_table("m", {"standard": s})
     assert "refused: build seeds 3" in table and "standard" in table
+
+
+def test_the_observed_part_leaves_out_what_the_posterior_does_not_see():
+    """A posterior that pins every reported parameter to a tenth of its prior σ but the knees'
+    common gain (left at its prior): of a 3 % common gain error plus ±1 % alternating, the
+    observed part is the ±1 % alone."""
+    import numpy as np
+
+    from hexopt.calibration.estimate import layout, prior, reported
+    from hexopt.robot.model import load_model
+
+    model = load_model("models/paper_hexapod.toml")
+    rep = reported(model)
+    names = [layout(model).parameter_names(model)[i] for i in rep]
+    s = prior(model)[1][rep]
+    common = np.array([n.startswith("knee_gain_") for n in names], float)
+    common /= np.linalg.norm(common)
+    white = 0.01 * np.eye(len(rep)) + (1.0 - 0.01) * np.outer(common, common)
+    cov = np.zeros((len(prior(model)[1]),) * 2)
+    cov[np.ix_(rep, rep)] = white * np.outer(s, s)
+
+    class Est:
+        covariance = cov
+
+    alternating = [0.01, -0.01] * 3
+    row = cb.compare(_report([0.0, 0.0], [0.0, 0.0], [0.03 + a for a in alternating]))
+    seen = cb.observed_errors(model, Est, row)
+    assert seen["knee_gain_rms"] == pytest.approx(0.01, rel=1e-9)
+    assert seen["knee_offset_rms_deg"] == pytest.approx(0.0, abs=1e-12)
