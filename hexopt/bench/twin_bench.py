@@ -491,6 +491,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"error: --build-family: one family for --scenario {args.scenario} (several for the levelling "
               f"sweep and --scenario calibration)", file=sys.stderr)
         return 2
+    if args.scenario in ("hold", "step") and families != [STANDARD]:
+        print(f"error: --build-family: --scenario {args.scenario} turns the ground, a flat slab, and the "
+              f"validation family's floor is uneven: use --build-family standard", file=sys.stderr)
+        return 2
     if len(paths) > 1 and args.scenario != "levelling":
         print(f"error: --model: one model for --scenario {args.scenario} (several only for the levelling "
               f"sweep)", file=sys.stderr)

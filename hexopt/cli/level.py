@@ -174,6 +174,10 @@ def _check_motion(args) -> None:
         return
     if not args.sim:
         raise HexoptError("--ground-motion moves the twin's ground: it needs --sim")
+    if args.build_family != "standard" and not args.ideal:
+        raise HexoptError(f"--ground-motion: the twin's turning ground is a flat slab, and the "
+                          f"{args.build_family} family's floor is uneven (docs/twin.md, \"Build families\"): "
+                          f"use --build-family standard")
     steepest = args.slope + gm.max_added_deg()
     if steepest > MAX_SLOPE_DEG:
         raise HexoptError(f"--ground-motion {gm.describe()} on a {args.slope:g} deg slope makes it "

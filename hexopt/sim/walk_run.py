@@ -54,6 +54,8 @@ class TwinWalkSummary(WalkSummary):
     build_family : str or None
         ``--build-family`` (None: the robot as drawn).
     terrain : str or None
+        The ground walked on when it is not the plane geom (the ramp; an uneven floor, on the
+        plane or the ramp, :func:`hexopt.sim.terrain.floor_for_run`), described; None: the plane.
     slope_deg, yaw_deg : float
         Where the twin stands (the ramp's full slope).
     """
@@ -107,12 +109,12 @@ def walk_on_twin(model, *, inclination: float, yaw: float, walk: WalkConfig = Wa
     from hexopt.sim.slip import StanceSlip
     from hexopt.walking.serial_walker import walk_runner
 
-    ramp, placed = _terrain(terrain, inclination, yaw, walk)
+    ground, placed = _terrain(terrain, inclination, yaw, walk)
     wall0 = time.perf_counter()
     with twin_session(model, inclination=placed, yaw=yaw, seed=seed,
                       build=twin_build(model, build_seed, ideal, build_family), faults=faults,
                       calibration_samples=config.gyro_bias_samples, log=log, log_path=log_path,
-                      log_columns=WALK_COLUMNS, twin_options={"terrain": ramp},
+                      log_columns=WALK_COLUMNS, twin_options={"terrain": ground},
                       device_number=device_number, sleep_wrapper=SleepMeter,
                       imu_options={"dlpf": WALK_DLPF}, truth=_WalkTruth, calibration=calibration) as s:
         truth = s.truth
@@ -129,11 +131,12 @@ def walk_on_twin(model, *, inclination: float, yaw: float, walk: WalkConfig = Wa
         finally:
             feet.close()
         true_tilt = s.true_tilt_deg()
+        walked_on = None if s.twin.terrain is None else s.twin.terrain.describe()
     trace = truth.trace()
     summary = TwinWalkSummary(**vars(summary), true_tilt_deg=true_tilt,
                               build_seed=None if ideal else int(build_seed),
                               build_family=None if ideal else build_family,
-                              terrain=None if ramp is None else ramp.describe(),
+                              terrain=walked_on,
                               slope_deg=math.degrees(inclination), yaw_deg=math.degrees(yaw))
     _add_truth(summary, runner, trace, truth.touched, [m for _, m in feet.stances])
     return TwinWalk(summary=summary, truth=trace, feet_t=truth.feet_t, feet=truth.feet,
@@ -142,7 +145,9 @@ def walk_on_twin(model, *, inclination: float, yaw: float, walk: WalkConfig = Wa
 
 
 def _terrain(terrain, inclination: float, yaw: float, walk: WalkConfig) -> tuple:
-    """(ramp or None, the slope the twin is placed on, rad) for ``terrain``.
+    """(the ground, the slope the twin is placed on, rad) for ``terrain``: the ramp, or the plane
+    under the walk (:meth:`hexopt.sim.terrain.Plane.for_walk`: the twin's plane geom, unless the
+    robot's family has an uneven floor, which then covers the walk).
 
     Raises
     ------
@@ -155,7 +160,9 @@ def _terrain(terrain, inclination: float, yaw: float, walk: WalkConfig) -> tuple
         return Ramp.for_walk(inclination, yaw, walk.heading, walk.distance_m), 0.0
     if terrain is not None:
         raise ValueError(f"terrain: 'ramp' or None, got {terrain!r}")
-    return None, inclination
+    from hexopt.sim.terrain import Plane
+
+    return Plane.for_walk(inclination, yaw, walk.heading, walk.distance_m), inclination
 
 
 class _WalkTruth:

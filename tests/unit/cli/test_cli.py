@@ -87,6 +87,13 @@ def test_expected_faults_are_one_line(args, match):
     (["imu", "--address", "0x50"], "--address: an MPU-6050 answers on 0x68"),
     (["imu", "--count", "0"], "--count: must be an integer >= 1"),
     (["nosuchcommand"], "invalid choice"),
+    (["level", "--sim", "--build-family", "bogus"], "--build-family: invalid choice: 'bogus'"),
+    (["level", "--sim", "--build-family", "validation", "--ground-motion", "tilt:0.2:1"],
+     "the twin's turning ground is a flat slab"),
+    (["twin-bench", "--build-family", "standard,bogus"], "--build-family: expected a comma list"),
+    (["twin-bench", "--scenario", "hold", "--build-family", "validation"], "turns the ground, a flat slab"),
+    (["twin-bench", "--scenario", "ground", "--build-family", "standard,validation"],
+     "one family for --scenario ground"),
 ], ids=lambda v: "_".join(v) if isinstance(v, list) else None)
 def test_bad_arguments_are_one_line(args, fragment):
     one_error_line(hexopt(*args), fragment)
