@@ -91,6 +91,9 @@ def add_level_parser(sub) -> None:
                    default=math.degrees(fig7.tolerance), metavar="DEG",
                    help="band on roll and pitch, (0, 10] (default 0.3)")
     p.add_argument("--max-iterations", type=int_in(1, 100), default=5, metavar="N")
+    p.add_argument("--max-time", type=float_in(0.0, 3600.0, lo_open=True, unit=" s"), default=None, metavar="S",
+                   help="give up (holding the last pose) once S s have passed since the start without "
+                        "reaching the band (default: only --max-iterations)")
     p.add_argument("--seed", type=int_in(0), default=0,
                    help="twin: what changes from run to run (sensor noise, gyro turn-on bias, "
                         "dead-band stop points, temperature; default 0)")
@@ -189,6 +192,7 @@ def _config(args):
 
     attitude = None if args.attitude is None else tuple(math.radians(a) for a in args.attitude)
     return RunnerConfig(tolerance=math.radians(args.tolerance), max_iterations=args.max_iterations,
+                        max_time_s=args.max_time,
                         method=args.method, hold_s=args.hold, attitude=attitude)
 
 

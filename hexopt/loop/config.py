@@ -16,6 +16,10 @@ class RunnerConfig:
 
     tolerance: float = math.radians(0.3)
     max_iterations: int = 5
+    #: Give up (holding the last pose) once this much robot time, s, has passed since the
+    #: run's start without reaching the band (the paper's tight band took about 20 s); None:
+    #: only the iteration limit.
+    max_time_s: float | None = None
     method: str = "compiled"
     #: Maestro speed limit on every channel, (0.25 µs)/(10 ms) (:data:`SERVO_SPEED_LIMIT`).
     servo_speed: int = SERVO_SPEED_LIMIT
@@ -71,6 +75,8 @@ class RunnerConfig:
     attitude: tuple | None = None
 
     def __post_init__(self):
+        if self.max_time_s is not None and not (math.isfinite(self.max_time_s) and self.max_time_s > 0):
+            raise ValueError(f"max_time_s: must be a finite time > 0 s, got {self.max_time_s!r}")
         if self.hold_s is not None and not (math.isfinite(self.hold_s) and self.hold_s >= 0):
             raise ValueError(f"hold_s: must be a finite time >= 0 s (0: until Ctrl-C), got {self.hold_s!r}")
         if self.attitude is not None:

@@ -4,6 +4,7 @@ command; until the band, the iteration limit or the envelope's edge — then, wi
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -88,7 +89,7 @@ class LevelJob:
             est = m.est
             self._weigh(session, m)
             self.tracker.check(est.up_body, est.stderr_rad)
-            decision = self.moves.decide(self.leveller, est.up_body)
+            decision = self._within_time(session, self.moves.decide(self.leveller, est.up_body))
             roll, pitch = frame.absolute(decision.roll, decision.pitch)  # the band's: from the target
             s.final_roll_deg, s.final_pitch_deg = math.degrees(roll), math.degrees(pitch)
             if decision.result is not None:
@@ -106,6 +107,22 @@ class LevelJob:
                 return
             assert decision.action == COMMAND
             self._correct(session, decision, m, roll, pitch)
+
+    def _within_time(self, session, decision):
+        """``decision``, or — once the run has spent :attr:`RunnerConfig.max_time_s` of robot
+        time (from its start) outside the band — a give-up in its place that sends nothing
+        more: the last pose is held, as at the iteration limit."""
+        limit = session.config.max_time_s
+        if decision.action != COMMAND or limit is None or session.now() - session.t_start < limit:
+            return decision
+        self.leveller.iterations = decision.iteration - 1  # the solve's command is not sent
+        no_pose = {f.name: None for f in dataclasses.fields(decision) if f.name in ("knees", "hips", "joints")}
+        where = f"roll {math.degrees(decision.roll):+.3f} deg, pitch {math.degrees(decision.pitch):+.3f} deg"
+        return dataclasses.replace(
+            decision, action=GIVE_UP, result=None, **no_pose,
+            iteration=decision.iteration - 1,
+            reason=(f"time limit {limit:g} s reached after {decision.iteration - 1} commands, still outside "
+                    f"the {self.leveller.band.describe()} band: {where}"))
 
     def _correct(self, session, decision, m, roll: float, pitch: float) -> None:
         """Command a solution, scaled by the last verdict's damping."""

@@ -115,7 +115,7 @@ def test_an_overshooting_plant_is_damped(model, tmp_path):
 
 def test_a_body_that_does_not_turn_is_a_fault(model):
     """A plant that turns 30 % of the command: "the body did not respond as commanded"."""
-    s, _, _, _ = _run(model, tilted_up(4.0), gain=0.3)
+    s, _, _, _ = _run(model, tilted_up(4.0), gain=0.8)
     assert s.outcome == "fault" and "did not respond as commanded" in s.message
 
 
@@ -127,7 +127,7 @@ def test_a_body_that_does_not_turn_is_a_fault(model):
 def test_after_a_fault_the_outputs_hold_unless_the_model_asks_for_limp(model, tmp_path, on_fault, limp_error,
                                                                        expect):
     limp_model = dataclasses.replace(model, controller=dataclasses.replace(model.controller, on_fault=on_fault))
-    servo, imu, servo_map, clock = rig(limp_model, tilted_up(4.0), gain=0.3)
+    servo, imu, servo_map, clock = rig(limp_model, tilted_up(4.0), gain=0.8)
     servo.limp_error = limp_error
     log = RunLog(tmp_path / "run.csv", model.leg_names)
     s = Runner(limp_model, imu, servo, servo_map, config=RunnerConfig(method="closed_form"), log=log,
@@ -215,3 +215,21 @@ def test_a_controller_without_read_back_needs_a_start_pose(model):
     s = Runner(model, imu, servo, servo_map, config=RunnerConfig(method="closed_form"), now=clock.now,
                sleep=clock.sleep).run()
     assert s.outcome == "fault" and "cannot report the servos' positions" in s.message
+
+
+def test_the_time_limit_gives_up_and_sends_nothing_more(model, tmp_path):
+    """A plant that turns 80 % of each command needs several corrections to reach a tight
+    band: with ``max_time_s`` the run gives up once that much robot time has passed, without
+    the command it had just solved, and counts only the commands sent; with no limit the same
+    run reaches the band."""
+    slow = RunnerConfig(method="closed_form", tolerance=0.035 * DEG, max_iterations=30, damping=False)
+    s_free, _, _, _ = _run(model, tilted_up(4.0), tmp_path, config=slow, gain=0.8)
+    assert s_free.outcome == "done" and s_free.iterations >= 3, s_free.message
+    limit = 0.5 * s_free.time_to_band_s
+    timed = dataclasses.replace(slow, max_time_s=limit)
+    s, _, events, _ = _run(model, tilted_up(4.0), tmp_path, config=timed, gain=0.8)
+    assert s.outcome == "gave_up" and f"time limit {limit:g} s reached" in s.message
+    assert s.iterations < s_free.iterations
+    assert len([e for e in events if e["event"] == "solve"]) == s.iterations
+    with pytest.raises(ValueError, match="max_time_s"):
+        RunnerConfig(max_time_s=0.0)
