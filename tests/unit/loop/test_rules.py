@@ -115,7 +115,7 @@ def test_an_overshooting_plant_is_damped(model, tmp_path):
 
 def test_a_body_that_does_not_turn_is_a_fault(model):
     """A plant that turns 30 % of the command: "the body did not respond as commanded"."""
-    s, _, _, _ = _run(model, tilted_up(4.0), gain=0.8)
+    s, _, _, _ = _run(model, tilted_up(4.0), gain=0.3)
     assert s.outcome == "fault" and "did not respond as commanded" in s.message
 
 
@@ -127,7 +127,7 @@ def test_a_body_that_does_not_turn_is_a_fault(model):
 def test_after_a_fault_the_outputs_hold_unless_the_model_asks_for_limp(model, tmp_path, on_fault, limp_error,
                                                                        expect):
     limp_model = dataclasses.replace(model, controller=dataclasses.replace(model.controller, on_fault=on_fault))
-    servo, imu, servo_map, clock = rig(limp_model, tilted_up(4.0), gain=0.8)
+    servo, imu, servo_map, clock = rig(limp_model, tilted_up(4.0), gain=0.3)
     servo.limp_error = limp_error
     log = RunLog(tmp_path / "run.csv", model.leg_names)
     s = Runner(limp_model, imu, servo, servo_map, config=RunnerConfig(method="closed_form"), log=log,
