@@ -10,7 +10,9 @@ of ``hexopt level --sim``) and, with ``--ideal``, *as drawn* — and each band (
 real drivers, compiled solver) once per yaw and build seed, and prints the success rate,
 iterations, simulated time to band and the twin's true final tilt (medians and maxima over the
 runs that succeeded; the true tilt also over all runs), the foot slip and the wall time.
-Run seed = the yaw's index, so every robot meets the same noise. These are figures, not tests:
+Run seed = the yaw's index, so every robot meets the same noise. A ±0.3° run has the runner's
+5 commands; a ±0.035° run as many as fit in the paper's 20 s of robot time
+(:data:`BAND_LIMITS`). These are figures, not tests:
 nothing here asserts. The runs are one sweep (:mod:`hexopt.sweep`: ``--jobs``, ``--scheduler``,
 ``--stream``, ``--resume``; the calibrations a sweep of their own before it, cached).
 
@@ -51,6 +53,10 @@ from hexopt.bench.twin_job import (AS_BUILT, AS_DRAWN, CALIBRATED, STANDARD, Twi
 from hexopt.sweep import Executor, add_sweep_arguments, sweep_options
 
 BANDS_DEG = (0.3, 0.035)
+#: Each band's (iteration limit, robot-time limit s or None) (:class:`hexopt.runner.RunnerConfig`'s
+#: ``max_iterations``, ``max_time_s``): the ±0.3° band the runner's defaults; the paper's ±0.035°
+#: its 20 s, however many commands fit in them.
+BAND_LIMITS = {0.3: (5, None), 0.035: (100, 20.0)}
 SEED = 20261212
 #: ``--robots``' default (the other scenarios then run drawn and calibrated).
 ROBOTS_DEFAULT = "drawn,built,calibrated"
@@ -133,7 +139,9 @@ def _one_run(job: TwinJob) -> dict:
     from hexopt.sim.level_run import run_on_twin
 
     model, cal = job.load()
-    cfg = RunnerConfig(tolerance=math.radians(job.band_deg), method=job.method)
+    iterations, seconds = BAND_LIMITS.get(job.band_deg, (5, None))
+    cfg = RunnerConfig(tolerance=math.radians(job.band_deg), method=job.method, max_iterations=iterations,
+                       max_time_s=seconds)
     if not job.faults:
         run = run_on_twin(model, config=cfg, **job.twin_args(cal))
     else:
