@@ -14,7 +14,10 @@ in steps, a 3-DOF robot's body along its path over feet that stay where they sta
 over (a Maestro's moving flag; a controller without one, a PCA9685: the end of the host's ramp,
 :mod:`hexopt.loop.commander`), wait :data:`SETTLE_S` and until the IMU says still, then average the
 accelerometer for :data:`MEASURE_S` into the paper's (roll, pitch) of the raw IMU reading and
-its standard error. The die temperature is recorded throughout. On PCA9685 boards, whose clock
+its standard error. The die temperature is recorded throughout. With ``deadbands``, before the
+first heading's poses each servo whose move turns the body has its dead band measured
+(:mod:`hexopt.calibration.deadband_run`: its pulse stepped by half a µs until the gyro sees the
+body turn, then back, four reversals). On PCA9685 boards, whose clock
 is what is being calibrated, the plan and every command stay inside the pulse limits shrunk by
 the clock's ±5 % (:func:`hexopt.calibration.clock.clock_limited`).
 
@@ -87,6 +90,9 @@ class Recording:
     temperatures_c: list = field(default_factory=list)
     log: list = field(default_factory=list)
     magnitudes: list = field(default_factory=list)
+    #: Each measured servo's dead band (:class:`hexopt.calibration.deadband_run.ServoBand`),
+    #: from the first heading on the floor (:meth:`Calibrator.run_deadbands`).
+    deadbands: list = field(default_factory=list)
 
     @property
     def temperature_c(self) -> float:
@@ -110,11 +116,15 @@ class Calibrator:
     recording : Recording, optional
         Where the measurements go (shared across headings when the twin is placed anew for
         each one).
+    deadbands : bool
+        Also measure each servo's dead band, at the first heading on the floor, before its
+        poses (:meth:`run_deadbands`: about 30 s a servo, 3 min for six knees); False (the
+        default): not, and the model's figure stays.
     """
 
     def __init__(self, model, imu, maestro, servo_map, *, now, sleep, poses=None,
                  measure_s: float = MEASURE_S, level_measure_s: float = LEVEL_MEASURE_S,
-                 settle_s: float = SETTLE_S, recording: Recording | None = None):
+                 settle_s: float = SETTLE_S, recording: Recording | None = None, deadbands: bool = False):
         self.model, self.imu, self.maestro, self.servo_map = model, imu, maestro, servo_map
         self.now, self.sleep = now, sleep
         #: The model with the pulse limits PCA9685 boards' clocks allow (the model otherwise):
@@ -136,6 +146,7 @@ class Calibrator:
         self.can = capabilities(maestro)
         self._held_us = None  # the pulses last sent, µs, for the host's ramp (None: not yet)
         self._sent = {}       # the targets last sent, quarter-µs by channel
+        self.measure_deadbands = deadbands
 
     @staticmethod
     def _clock_limits(model, servo):
@@ -226,6 +237,20 @@ class Calibrator:
             except NotStillError:
                 continue
 
+    def still_samples(self, n: int, timeout_s: float = TIMEOUT_S) -> list:
+        """``n`` IMU samples read while the robot is still (the gyro bias's stillness test:
+        windows are read until one passes, or :class:`~hexopt.imu.errors.NotStillError` after
+        ``timeout_s``)."""
+        deadline = self.now() + timeout_s
+        while True:
+            samples = self.imu.read_samples(n)
+            try:
+                calibrate_gyro_bias(samples, detector=self.detector)
+                return samples
+            except NotStillError:
+                if self.now() > deadline:
+                    raise
+
     def _measure(self, gyro_bias, n: int) -> tuple[float, float, float]:
         estimator = GravityEstimator(self.model.imu_rotation, detector=self.detector, gyro_bias=gyro_bias)
         deadline = self.now() + TIMEOUT_S
@@ -287,6 +312,8 @@ class Calibrator:
             except NotStillError:
                 if self.now() > deadline:
                     raise
+        if self.measure_deadbands and heading == pl.HEADINGS[0] and not self.recording.deadbands:
+            self.run_deadbands()
         for k, pose in enumerate(self.poses):
             self.poser.go(pose)
             n = self.level_measure_n if pose.is_level_reference else self.measure_n
@@ -295,6 +322,23 @@ class Calibrator:
             self.recording.log.append(f"heading {math.degrees(heading):.0f} deg, pose {k + 1}/{len(self.poses)}: "
                                       f"roll {math.degrees(roll):+.4f} pitch {math.degrees(pitch):+.4f} deg "
                                       f"(+-{math.degrees(se):.4f})")
+
+    def run_deadbands(self, servos=None) -> list:
+        """Measure the dead band of each servo whose move turns the body (``servos``: of those,
+        only these names, ``"LF.knee"``), the robot standing still at its stance
+        (:mod:`hexopt.calibration.deadband_run`); the bands go to the recording
+        (:attr:`Recording.deadbands`) and a line each to its log."""
+        from hexopt.calibration.deadband_run import BandSteps
+
+        self._configure_servos()
+        bands = BandSteps(self).run(servos)
+        self.recording.deadbands.extend(bands)
+        for b in bands:
+            e = b.estimate
+            self.recording.log.append(
+                f"dead band {b.name}: " + (f"{e.band_us:.2f} +- {e.sigma_us:.2f} us ({e.reversals} reversals, "
+                                           f"{e.rows} pairs, {b.seconds:.0f} s)" if e else f"not measured: {b.note}"))
+        return bands
 
     def run(self, turn) -> Recording:
         """The whole plan: ``turn(place, heading)`` before each heading of each reversal,
