@@ -32,6 +32,11 @@ TOML, units in the keys (the model file's conventions). The layout ``hexopt cali
     offset_sigma_deg = 1.39
     # … one per leg; a joint calibrated on one leg is calibrated on every leg
 
+    [deadband.LF.knee]                 # optional: a servo's full dead band as measured
+    band_us = 4.52                     # (hexopt calibrate's pulse steps, docs/calibration.md)
+    band_sigma_us = 0.21               # 1 sigma
+    # … one per measured servo (the knees, or a 3-DOF robot's femurs); the others: the model's
+
     [load]                             # optional: how the feet sink under the body's weight
     knee_compliance_rad_per_m = 5.2    # κ = weight / knee servo stiffness (docs/design.md §15)
     com_mm = [-1.6, 2.2]               # the centre of mass, x and y, body frame
@@ -47,8 +52,10 @@ What it corrects (:meth:`Calibration.apply`): each calibrated joint's servo cali
 pulse of the angle the joint really takes: ``neutral_deg + offset``, ``us_per_rad / gain``),
 shrinking a joint limit the corrected servo can no longer reach inside its pulse limits; and the
 IMU's level reference, as the rotation :meth:`Calibration.imu_correction` that takes the reading
-of a level body onto what a perfectly mounted IMU reads. The generated solver is unchanged (the
-geometry is the model's).
+of a level body onto what a perfectly mounted IMU reads; and each measured servo's dead band,
+the one the runner's dead-band approach plans with (:data:`DEADBAND_MARGIN_SIGMAS` above the
+measured band; every other servo keeps the model's ``deadband_us``). The generated solver is
+unchanged (the geometry is the model's).
 """
 
 from __future__ import annotations
@@ -75,6 +82,13 @@ TEMPERATURE_WARNING_C = 5.0
 #: The layout :meth:`Calibration.to_toml` writes and the newest :func:`read` reads: 1, the per-leg
 #: knee tables (a file without ``format_version``); 2, the ``[joints.<leg>.<joint>]`` tables.
 FORMAT_VERSION = 2
+#: The dead band a measured servo gets in :meth:`Calibration.apply`: the measured band plus this
+#: many of its σ. The runner's approach (:class:`hexopt.servo.deadband.DeadbandApproach`)
+#: guarantees a move only for a band at least the servo's own: too wide costs a slightly longer
+#: back-off, too narrow a correction the servo ignores.
+DEADBAND_MARGIN_SIGMAS = 2.0
+#: ``[deadband.<leg>.<joint>]``'s keys and their range, µs (the model file's ``deadband_us``'s).
+_DEADBAND_KEYS = (("band_us", (0.0, 50.0)), ("band_sigma_us", (0.0, 50.0)))
 
 _DEG = math.pi / 180  # the file's degrees to rad: the one conversion every version reads with
 #: A joint entry's keys: (file key, :class:`JointCorrection` field, range in the file's units,
@@ -88,7 +102,7 @@ _V1_KNEE_TABLES = ("knee_gain", "knee_gain_sigma", "knee_offset_deg", "knee_offs
 #: :class:`Calibration`'s per-leg knee arguments, in the order of :data:`_ENTRY_KEYS`.
 _KNEE_ARGUMENTS = ("knee_gain", "knee_gain_sigma", "knee_offset", "knee_offset_sigma")
 _TOP_KEYS = ("format_version", "model_sha256", "model_name", "date", "method", "temperature_C", "controller",
-             "imu", "identity", "joints", "load", "unobserved")
+             "imu", "identity", "joints", "deadband", "load", "unobserved")
 _IMU_KEYS = ("level_roll_deg", "level_pitch_deg", "level_roll_sigma_deg", "level_pitch_sigma_deg",
              "tilt_sensitivity", "accel_scale", "accel_scale_sigma", "accel_scale_tilt_deg")
 #: ``[imu]``'s optional accelerometer scale keys: (key, range in the file's units).
@@ -234,12 +248,15 @@ class Calibration:
     clock_factor: tuple[float, ...] | None = None
     #: Their 1σ (``[controller] clock_factor_sigma``).
     clock_factor_sigma: tuple[float, ...] | None = None
+    #: Each measured servo's full dead band and its 1σ, µs, ``{"<leg>.<joint>": (band, σ)}``
+    #: (``[deadband.<leg>.<joint>]``); None in files without them.
+    deadbands: dict | None = None
 
     def __init__(self, model_sha256, model_name, date, method, temperature_c, imu_level,
                  imu_level_sigma, knee_gain=None, knee_gain_sigma=None, knee_offset=None,
                  knee_offset_sigma=None, unobserved=(), knee_compliance=None, com_xy=None,
                  imu_tilt_sensitivity=None, *, joints=None, accel_scale=None, imu_self_test=None,
-                 maestro_serial_number=None, clock_factor=None, clock_factor_sigma=None):
+                 maestro_serial_number=None, clock_factor=None, clock_factor_sigma=None, deadbands=None):
         entries = _joint_entries(joints, (knee_gain, knee_gain_sigma, knee_offset, knee_offset_sigma))
         values = dict(model_sha256=model_sha256, model_name=model_name, date=date, method=method,
                       temperature_c=temperature_c, imu_level=imu_level, imu_level_sigma=imu_level_sigma,
@@ -248,7 +265,7 @@ class Calibration:
                       accel_scale=None if accel_scale is None else tuple(float(v) for v in accel_scale),
                       imu_self_test=None if imu_self_test is None else tuple(int(v) for v in imu_self_test),
                       maestro_serial_number=None if maestro_serial_number is None else str(maestro_serial_number),
-                      **_clock_values(clock_factor, clock_factor_sigma))
+                      **_clock_values(clock_factor, clock_factor_sigma), deadbands=_deadband_values(deadbands))
         for k, v in values.items():
             object.__setattr__(self, k, v)
 
@@ -263,6 +280,11 @@ class Calibration:
         ``joint`` (``per_leg("knee", "gain")``)."""
         return {leg: getattr(c, quantity) for k, c in self.joints.items()
                 for leg, j in [_split(k)] if j == joint}
+
+    def deadband(self, leg: str, joint: str) -> tuple[float, float] | None:
+        """``(band, σ)``, µs: the measured dead band of ``joint``'s servo on ``leg``, None when
+        the file does not have it (the model's ``deadband_us`` then stands)."""
+        return (self.deadbands or {}).get(f"{leg}.{joint}")
 
     @property
     def knee_gain(self) -> dict[str, float]:
@@ -302,21 +324,23 @@ class Calibration:
             raise CalibrationFileError(
                 f"{path}: made for model {self.model_name!r} (sha256 {self.model_sha256[:12]}…), "
                 f"not for {model.path} (sha256 {model.sha256[:12]}…): run hexopt calibrate again")
-        for key in self.joints:
+        for key in [*self.joints, *(self.deadbands or {})]:
             leg, joint = _split(key)
+            table = "joints" if key in self.joints else "deadband"
             if leg not in model.leg_names:
-                raise CalibrationFileError(f"{path}: joints.{key}: model {model.name!r} has no leg "
+                raise CalibrationFileError(f"{path}: {table}.{key}: model {model.name!r} has no leg "
                                            f"{leg!r} (legs: {', '.join(model.leg_names)})")
             if joint not in model.leg(leg).joint_names:
                 raise CalibrationFileError(
-                    f"{path}: joints.{key}: leg {leg} of model {model.name!r} has no joint "
+                    f"{path}: {table}.{key}: leg {leg} of model {model.name!r} has no joint "
                     f"{joint!r} (joints: {', '.join(model.leg(leg).joint_names)})")
 
     def apply(self, model):
         """``(model', notes)``: the model with each calibrated joint's servo calibration
-        corrected (same geometry and SHA-256, so the compiled solver still matches), and one
-        note per joint limit that shrank because the corrected servo cannot reach it inside
-        its pulse limits."""
+        corrected (same geometry and SHA-256, so the compiled solver still matches), each
+        measured servo's dead band set (:data:`DEADBAND_MARGIN_SIGMAS` above the measured band),
+        and one note per joint limit that shrank because the corrected servo cannot reach it
+        inside its pulse limits."""
         self.check_model(model)
         legs, notes = [], []
         for leg in model.legs:
@@ -325,6 +349,10 @@ class Calibration:
                 if c is not None:
                     leg, note = _corrected_joint(leg, joint, c)
                     notes += [note] if note else []
+                band = self.deadband(leg.name, joint)
+                if band is not None:
+                    wide = band[0] + DEADBAND_MARGIN_SIGMAS * band[1]
+                    leg = leg.with_joint(joint, servo=dataclasses.replace(leg.servo(joint), deadband_us=wide))
             legs.append(leg)
         return dataclasses.replace(model, legs=tuple(legs)), notes
 
@@ -408,6 +436,7 @@ class Calibration:
                *_identity_table(self.imu_self_test, self.maestro_serial_number),
                *_controller_table(self.clock_factor, self.clock_factor_sigma),
                *_joint_tables(self.joints),
+               *_deadband_tables(self.deadbands),
                *([] if self.knee_compliance is None or self.com_xy is None else [
                    "\n[load]\n", f"knee_compliance_rad_per_m = {self.knee_compliance:.6f}\n",
                    f"com_mm = [{1e3 * self.com_xy[0]:.4f}, {1e3 * self.com_xy[1]:.4f}]\n"]),
@@ -438,6 +467,67 @@ def _controller_table(factor, sigma) -> list[str]:
     row = (lambda v: "[" + ", ".join(f"{x:.6f}" for x in v) + "]")  # noqa: E731
     return ["\n[controller]\n", "# clock_factor: each PCA9685 board's oscillator / the model's oscillator_hz\n",
             f"clock_factor = {row(factor)}\n", f"clock_factor_sigma = {row(sigma)}\n"]
+
+
+def _deadband_values(bands) -> dict | None:
+    """``{"<leg>.<joint>": (band, σ)}`` of floats, legs in order of first appearance; None for
+    None or no entry."""
+    if not bands:
+        return None
+    out = {}
+    for key, v in dict(bands).items():
+        _split(key)
+        band, sigma = (float(x) for x in v)
+        if not (band >= 0.0 and sigma >= 0.0):
+            raise ValueError(f"deadbands[{key!r}] = {v!r}: expected (band, sigma), both >= 0 us")
+        out[key] = (band, sigma)
+    return _by_leg(out)
+
+
+def _deadband_tables(bands) -> list[str]:
+    """The ``[deadband.<leg>.<joint>]`` tables (none without measured bands)."""
+    if not bands:
+        return []
+    out = ["\n# [deadband.<leg>.<joint>]: the servo's full dead band as measured, band_sigma_us its 1 sigma\n"]
+    for i, (key, (band, sigma)) in enumerate(bands.items()):
+        leg, joint = _split(key)
+        out += [("\n" if i else "") + f"[deadband.{_key(leg)}.{_key(joint)}]\n",
+                f"band_us = {band:.3f}\n", f"band_sigma_us = {sigma:.3f}\n"]
+    return out
+
+
+def _deadbands(path, doc, model) -> dict | None:
+    """``[deadband.<leg>.<joint>]`` (optional): legs and joints the model has, each with
+    ``band_us`` and ``band_sigma_us`` in 0-50 µs."""
+    t = doc.get("deadband")
+    if t is None:
+        return None
+    if not isinstance(t, dict):
+        raise CalibrationFileError(f"{path}: [deadband] must be a table of [deadband.<leg>.<joint>] tables")
+    keys = [k for k, _ in _DEADBAND_KEYS]
+    out = {}
+    for leg, per_joint in t.items():
+        if leg not in model.leg_names or not isinstance(per_joint, dict):
+            raise CalibrationFileError(f"{path}: deadband.{leg}: expected a leg of model {model.name!r} "
+                                       f"({', '.join(model.leg_names)}) with one table per joint")
+        for joint, entry in per_joint.items():
+            where = f"deadband.{leg}.{joint}"
+            if joint not in model.leg(leg).joint_names or not isinstance(entry, dict):
+                raise CalibrationFileError(f"{path}: {where}: expected a table for a joint of leg {leg} "
+                                           f"({', '.join(model.leg(leg).joint_names)})")
+            unknown = sorted(set(entry) - set(keys))
+            if unknown:
+                raise CalibrationFileError(f"{path}: {where}.{unknown[0]}: unknown key (known: {', '.join(keys)})")
+            values = []
+            for key, (lo, hi) in _DEADBAND_KEYS:
+                if key not in entry:
+                    raise CalibrationFileError(f"{path}: {where}.{key} is missing")
+                v = _number(path, entry, key, f"{where}.")
+                if not lo <= v <= hi:
+                    raise CalibrationFileError(f"{path}: {where}.{key} = {v} is outside [{lo:g}, {hi:g}]")
+                values.append(v)
+            out[f"{leg}.{joint}"] = tuple(values)
+    return out or None
 
 
 #: ``[controller]``'s keys: (key, range of each value).
@@ -781,6 +871,6 @@ def read(path, model, text: str | None = None) -> Calibration:
         joints=(_v1_joints if version == 1 else _v2_joints)(path, doc, model),
         unobserved=_unobserved(path, doc), imu_tilt_sensitivity=_tilt_sensitivity(path, imu),
         accel_scale=_accel_scale(path, imu), **_load(path, doc), **_identity(path, doc),
-        **_controller(path, doc, model))
+        **_controller(path, doc, model), deadbands=_deadbands(path, doc, model))
     cal.check_model(model, path)
     return cal

@@ -33,13 +33,23 @@ def accel_scale_from(magnitudes, imu_level) -> tuple[float, float, float] | None
     return float(ratio.mean()), sigma, tilt
 
 
+def measured_deadbands(bands) -> dict | None:
+    """``{"<leg>.<joint>": (band, σ)}``, µs, of the servos whose band was measured
+    (:attr:`hexopt.calibration.procedure.Recording.deadbands`: the ones without an estimate
+    are left out); None for none."""
+    out = {b.name: (b.estimate.band_us, b.estimate.sigma_us) for b in bands or () if b.estimate is not None}
+    return out or None
+
+
 def calibration_from(model, est: Estimate, *, temperature_c: float, method: str,
-                     magnitudes=None, imu_self_test=None, maestro_serial_number=None) -> Calibration:
+                     magnitudes=None, imu_self_test=None, maestro_serial_number=None,
+                     deadbands=None) -> Calibration:
     """The :class:`Calibration` of a fit; with the recording's ``magnitudes``, the
     accelerometer's scale too (:func:`accel_scale_from`); with ``imu_self_test`` (the IMU's 4
     self-test bytes, :meth:`hexopt.imu.MPU6050.read_self_test`) and ``maestro_serial_number``
     (the Maestro's USB serial number, :meth:`hexopt.servo.Maestro.usb_serial_number`), the
-    robot's identity. One ``[joints.<leg>.<joint>]`` entry per fitted joint
+    robot's identity; with the recording's ``deadbands`` (:func:`measured_deadbands`), each
+    measured servo's dead band. One ``[joints.<leg>.<joint>]`` entry per fitted joint
     (:func:`~hexopt.calibration.estimate.fitted_joints`: the knees, or a 3-DOF robot's femurs
     and tibias — its coxas are not observable and have none)."""
     th, sg = est.theta, est.sigma
@@ -63,7 +73,7 @@ def calibration_from(model, est: Estimate, *, temperature_c: float, method: str,
         maestro_serial_number=maestro_serial_number,
         imu_level_sigma=(float(sg[lay.LEVEL][0]), float(sg[lay.LEVEL][1])), joints=joints,
         unobserved=est.unobserved, imu_tilt_sensitivity=tuple(float(v) for v in th[lay.IMU_SCALE]),
-        **load, **fitted_clock(model, th, sg))
+        deadbands=measured_deadbands(deadbands), **load, **fitted_clock(model, th, sg))
 
 
 def report(cal: Calibration, *, truth: dict | None = None, extra: dict | None = None) -> dict:
@@ -88,6 +98,9 @@ def report(cal: Calibration, *, truth: dict | None = None, extra: dict | None = 
     if cal.clock_factor is not None:  # PCA9685 boards: each one's oscillator / the model's
         out["estimate"]["clock_factor"] = list(cal.clock_factor)
         out["uncertainty"]["clock_factor"] = list(cal.clock_factor_sigma)
+    if cal.deadbands:  # each measured servo's full dead band, µs
+        out["estimate"]["deadband_us"] = {k: v[0] for k, v in cal.deadbands.items()}
+        out["uncertainty"]["deadband_us"] = {k: v[1] for k, v in cal.deadbands.items()}
     if truth is not None:
         out["truth"] = truth
     out.update(extra or {})
