@@ -29,8 +29,11 @@ done.
 levelling to attitudes, and the ground estimate over slopes and yaws, against the issue's
 targets (:mod:`hexopt.bench.twin_scenarios`).
 
-JSON: ``slope_deg, method, yaws_deg, build_seeds, bands`` (the as-built robot's statistics per
-band, each with its ``runs``) and ``robots`` (``{"as built": {"build_seeds",
+JSON: ``slope_deg, method, yaws_deg, build_seeds, build_families, bands`` (the as-built robot's
+statistics per band — ``success_rate``, ``one_iteration_rate``, ``beyond_reach`` (give-ups whose
+solve found the slope beyond reach: correct where the placement is beyond that robot's true
+envelope, which is not judged), iterations, times, true tilts (median, ``_p95``, max) — each
+with its ``runs``) and ``robots`` (``{"as built": {"build_seeds",
 "bands"}, "as drawn": {"bands"}}``). With ``--fault`` also ``faults`` (the names), each
 band's and each robot's ``counts`` (:func:`count_outcomes`) and in each run ``message``,
 ``fault_source``, ``probes`` (knee or femur probes logged), ``unprobed`` (the knees or
@@ -160,7 +163,7 @@ def _one_run(job: TwinJob) -> dict:
            "success": s.success, "outcome": s.outcome, "iterations": s.iterations,
            "time_to_band_s": s.time_to_band_s, "true_tilt_deg": run.true_tilt_deg,
            "max_foot_slip_mm": s.max_foot_slip_mm, "solve_ms_median": s.solve_ms_median,
-           "wall_s": run.wall_s}
+           "wall_s": run.wall_s, "beyond_reach": beyond_reach(s.outcome, s.message)}
     if job.faults:
         row.update({"message": s.message, "fault_source": fault_source(s.outcome, s.message),
                     "probes": events.probes, "unprobed": events.unprobed,
@@ -229,6 +232,13 @@ def count_outcomes(rows: list[dict]) -> dict:
     return c
 
 
+def beyond_reach(outcome: str, message: str | None) -> bool:
+    """Whether a run gave up because its solve found the slope beyond reach (not at the
+    iteration or time limit): correct when the placement is beyond the robot's true envelope,
+    which the benchmark does not judge (it counts them, :func:`_stats`)."""
+    return outcome == "gave_up" and (message or "").startswith("slope beyond reach")
+
+
 def _stats(rows: list[dict]) -> dict:
     ok = [r for r in rows if r["success"]]
 
@@ -246,8 +256,12 @@ def _stats(rows: list[dict]) -> dict:
     outcomes = {}
     for r in rows:
         outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1
+    tilts_ok = pick("true_tilt_deg", ok)
     return {
         "success_rate": len(ok) / len(rows),
+        "one_iteration_rate": sum(1 for r in ok if r["iterations"] is not None and r["iterations"] <= 1) / len(rows),
+        "beyond_reach": sum(1 for r in rows if r.get("beyond_reach")),
+        "true_tilt_deg_p95": float(np.percentile(tilts_ok, 95)) if tilts_ok else None,
         "iterations_median": med("iterations"), "iterations_max": mx("iterations"),
         "time_to_band_s_median": med("time_to_band_s"), "time_to_band_s_max": mx("time_to_band_s"),
         "true_tilt_deg_median": med("true_tilt_deg"), "true_tilt_deg_max": mx("true_tilt_deg"),
@@ -380,8 +394,9 @@ def format_table(result: dict) -> str:
     families = ", ".join(result.get("build_families", [STANDARD]))
     lines = [f"twin benchmark: {len(result['yaws_deg'])} random yaws on a {result['slope_deg']:g} deg slope, "
              f"solver {result['method']}, as built: build seeds {','.join(map(str, seeds))} ({families} family)",
-             f"{'robot':>9} {'band':>8} {'success':>8} {'iter med/max':>13} {'t_band s med/max':>17} "
-             f"{'true tilt deg med/max':>22} {'(all runs)':>12} {'slip mm med/max':>16} {'wall s med/max':>15}"]
+             f"{'robot':>9} {'band':>8} {'success':>8} {'1 iter':>7} {'beyond':>6} {'iter med/max':>13} "
+             f"{'t_band s med/max':>17} {'true tilt deg med/p95/max':>26} {'(all runs)':>12} {'slip mm med/max':>16} "
+             f"{'wall s med/max':>15}"]
     robots = result.get("robots") or {AS_BUILT: {"bands": result["bands"]}}
     width = max(9, *(len(r) for r in robots))
     lines[1] = f"{'robot':>{width}}" + lines[1][9:]
@@ -392,10 +407,14 @@ def format_table(result: dict) -> str:
             if b.get("success_rate") is None:
                 lines.append(f"{robot:>{width}} {'+-' + band:>8}  no runs (calibration failed)")
                 continue
-            lines.append(f"{robot:>{width}} {'+-' + band:>8} {b['success_rate']:>8.0%} "
+            tilt = "/".join("-" if b.get(k) is None else f"{b[k]:.3f}"
+                            for k in ("true_tilt_deg_median", "true_tilt_deg_p95", "true_tilt_deg_max"))
+            one = "-" if b.get("one_iteration_rate") is None else f"{b['one_iteration_rate']:.0%}"
+            lines.append(f"{robot:>{width}} {'+-' + band:>8} {b['success_rate']:>8.0%} {one:>7} "
+                         f"{b.get('beyond_reach', 0):>6} "
                          f"{pair('iterations_median', 'iterations_max', '{:g}'):>13} "
                          f"{pair('time_to_band_s_median', 'time_to_band_s_max'):>17} "
-                         f"{pair('true_tilt_deg_median', 'true_tilt_deg_max', '{:.3f}'):>22} "
+                         f"{tilt:>26} "
                          f"{pair('true_tilt_deg_all_median', 'true_tilt_deg_all_max', '{:.2f}'):>12} "
                          f"{pair('max_foot_slip_mm_median', 'max_foot_slip_mm_max', '{:.1f}'):>16} "
                          f"{pair('wall_s_median', 'wall_s_max'):>15}")
