@@ -6,6 +6,8 @@ and how the runner uses it.
   path for floats and CasADi symbols (the robot's kinematics).
 - :mod:`~hexopt.calibration.plan` — the planned poses: feet on level planes at three stance
   heights, at two headings (the reversal).
+- :mod:`~hexopt.calibration.knee_load` — the knee torque each planned pose asks of the
+  model's servos: the plan keeps its poses where the fit's linear compliance holds.
 - :mod:`~hexopt.calibration.estimate` — nonlinear least squares with 1σ uncertainties and the
   combinations the measurements cannot observe.
 - :mod:`~hexopt.calibration.procedure` — driving a robot (or the twin) through the plan with

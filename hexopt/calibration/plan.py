@@ -9,6 +9,12 @@ sag in proportion to (dh/dθ)², both of which change over the stroke, while the
 not. The tilted poses make the knee gains observable: each
 knee turns by a different amount from its neutral. The whole plan is run at two headings 180°
 apart on the same spot (the reversal), which cancels the floor's slope.
+
+Every pose keeps the torque it asks of each stance knee, predicted from the model's statics,
+linkage and servos' stall torque, where the fit's linear compliance describes the servos
+(:func:`hexopt.calibration.knee_load.within_limits`: no knee that could be pushed to stall
+where its lever grows as it gives way). A level plane outside is moved towards mid-stroke until
+it is inside; any other plane is left out.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hexopt.calibration import knee_load as kl
 from hexopt.robot import kinematics as kin
 
 #: The planned foot planes: (height as a fraction of the stroke from full extension (0) to full
@@ -43,6 +50,10 @@ FIVE_LEGGED = ((0.3, 0, 0, "LM"), (0.3, 0, 0, "RM"), (0.6, 0, 0, "LM"), (0.6, 0,
 TILT = math.radians(1.5)
 #: Headings of the reversal, rad.
 HEADINGS = (0.0, math.pi)
+#: Step by which a level plane whose knees would be loaded beyond
+#: :func:`~hexopt.calibration.knee_load.within_limits` is moved towards mid-stroke (fraction of
+#: the stroke).
+HEIGHT_STEP = 0.01
 
 
 @dataclass(frozen=True)
@@ -55,6 +66,11 @@ class Pose:
     height_fraction: float
     tilt_xy: tuple[float, float]
     support: tuple[bool, ...]
+    #: The most loaded stance knee's predicted equal-share torque over stall
+    #: (:func:`hexopt.calibration.knee_load.within_limits`; NaN where not predicted).
+    knee_load: float = math.nan
+    #: Whether the pose keeps its knees within :func:`~hexopt.calibration.knee_load.within_limits`.
+    within_load: bool = True
 
     @property
     def is_level_reference(self) -> bool:
@@ -92,21 +108,70 @@ def knees_on_plane(model, hips, normal, height: float, lifted: str | None = None
     return knees
 
 
-def plan(model, *, planes=PLANES, tilt: float = TILT) -> list[Pose]:
+def _pose(model, hips, lowest, highest, hip_z, plane, tilt):
+    """The :class:`Pose` on ``plane`` (a :data:`PLANES` entry) with its predicted knee load, or
+    None where some leg cannot reach it."""
+    frac, tx, ty, lifted = plane
+    height = -(hip_z + lowest + frac * (highest - lowest))
+    normal = np.array([math.tan(tx * tilt), math.tan(ty * tilt), 1.0])
+    try:
+        knees = knees_on_plane(model, hips, normal, height, lifted)
+    except ValueError:
+        return None
+    support = tuple(name != lifted for name in model.leg_names)
+    ok, load = kl.within_limits(model, knees, hips, kl.plane_up(tx * tilt, ty * tilt), support)
+    return Pose(knees, hips.copy(), frac, (tx * tilt, ty * tilt), support, load, ok)
+
+
+def _within_load(model, hips, lowest, highest, hip_z, plane, tilt):
+    """The pose on ``plane``, or — for a level plane on all six feet whose knees it would load
+    beyond :func:`hexopt.calibration.knee_load.within_limits` — on the nearest level plane
+    towards mid-stroke (by :data:`HEIGHT_STEP`) within them; None where there is none (or some
+    leg cannot reach it)."""
+    pose = _pose(model, hips, lowest, highest, hip_z, plane, tilt)
+    frac, tx, ty, lifted = plane
+    if pose is None or pose.within_load:
+        return pose
+    if (tx, ty, lifted) != (0, 0, None):
+        return None
+    step = HEIGHT_STEP if frac < 0.5 else -HEIGHT_STEP
+    for k in range(1, int(abs(0.5 - frac) / HEIGHT_STEP) + 1):
+        pose = _pose(model, hips, lowest, highest, hip_z, (round(frac + k * step, 6), 0, 0, None), tilt)
+        if pose is not None and pose.within_load:
+            return pose
+    return None
+
+
+def plan(model, *, planes=PLANES, tilt: float = TILT, knee_load: bool = True) -> list[Pose]:
     """The poses of one heading (:data:`PLANES`), hips at the model's stance. A plane some leg
-    cannot reach is left out (a model with a shorter stroke gets fewer poses)."""
+    cannot reach is left out (a model with a shorter stroke gets fewer poses), and so is one
+    whose knees the model's servos could not hold as the fit models them
+    (:func:`hexopt.calibration.knee_load.within_limits`) — a level one is moved towards
+    mid-stroke until they can (:func:`_within_load`: a model with weaker servos or longer
+    levers gets its extreme heights nearer mid-stroke). ``knee_load`` False: every plane as
+    given (for studying the plan)."""
     _, hips = model.stance()
     ext, ret = zip(*(kin.tip_height_interval(model, n) for n in model.leg_names))
     lowest, highest = max(ext), min(ret)  # heights every leg reaches (negative: below the hip)
     hip_z = float(np.mean([model.hip_position(n)[2] for n in model.leg_names]))
     poses = []
-    for frac, tx, ty, lifted in planes:
-        height = -(hip_z + lowest + frac * (highest - lowest))
-        normal = np.array([math.tan(tx * tilt), math.tan(ty * tilt), 1.0])
-        try:
-            knees = knees_on_plane(model, hips, normal, height, lifted)
-        except ValueError:
-            continue
-        support = tuple(name != lifted for name in model.leg_names)
-        poses.append(Pose(knees, hips.copy(), frac, (tx * tilt, ty * tilt), support))
+    for plane in planes:
+        pose = (_within_load if knee_load else _pose)(model, hips, lowest, highest, hip_z, plane, tilt)
+        if pose is not None:
+            poses.append(pose)
+    if knee_load and planes and not poses:
+        raise _overloaded(model, hips, lowest, highest, hip_z, tilt)
     return poses
+
+
+def _overloaded(model, hips, lowest, highest, hip_z, tilt):
+    """The error for a model whose knees cannot hold any planned pose: its mid-stroke level
+    pose's predicted knee load against the limit (:mod:`hexopt.calibration.knee_load`)."""
+    from hexopt.calibration.estimate import CalibrationError
+
+    pose = _pose(model, hips, lowest, highest, hip_z, (0.5, 0, 0, None), tilt)
+    load = ("" if pose is None else
+            f"its knees would carry {100 * pose.knee_load:.0f} % of their stall torque at mid-stroke, ")
+    return CalibrationError(f"calibration plan: no pose the servos of {model.path} hold as the fit models them: "
+                            f"{load}at most {100 * kl.MAX_KNEE_LOAD_FRACTION:.0f} % allowed "
+                            f"([servos] stall_torque_Nm, [body] mass_kg)")

@@ -133,7 +133,8 @@ for _sl in (ob.IMU_SCALE, ob.FOOT_HEIGHT, ob.LINK):
 @pytest.mark.parametrize("seed", [0, 1, 2], ids=["robot0", "robot1", "robot2"])
 def test_fit_recovers_known_errors_without_noise(model, seed):
     th = truth_vector(seed)
-    est = es.estimate(model, synthetic(model, th, poses=pl.plan(model, planes=pl.PLANES + pl.FIVE_LEGGED)),
+    poses = pl.plan(model, planes=pl.PLANES + pl.FIVE_LEGGED, knee_load=False)  # as test_five_legged_poses_...
+    est = es.estimate(model, synthetic(model, th, poses=poses),
                       prior_sigma=PINNED, stop_point_noise=False)
     assert np.abs(est.theta[ob.LEVEL] - th[ob.LEVEL]).max() < D(1e-4)
     assert np.abs(est.theta[ob.GAIN] - th[ob.GAIN]).max() < 1e-4
@@ -169,7 +170,9 @@ def test_five_legged_poses_make_the_middle_pair_and_the_warp_observable(model):
     text = " | ".join(est.unobserved)
     assert "knee_offset_1" in text and "knee_offset_4" in text
     assert "knee_gain_1" in text and "knee_gain_4" in text
-    five = pl.plan(model, planes=pl.PLANES + pl.FIVE_LEGGED)
+    # the measurement model's question only: the reference's own servos cannot carry the body
+    # on five legs, so its plan leaves these out (hexopt.calibration.knee_load)
+    five = pl.plan(model, planes=pl.PLANES + pl.FIVE_LEGGED, knee_load=False)
     full = es.estimate(model, synthetic(model, truth_vector(5), noise_deg=0.01, poses=five),
                        stop_point_noise=False)
     gains = [ob.GAIN.start + 1, ob.GAIN.start + 4]
