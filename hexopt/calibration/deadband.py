@@ -22,12 +22,14 @@ least-squares problem in ``(1/k, B)``::
 
     c_{j+1} − c_j − (d_{j+1} − d_j) δ/2 = T_j / k + (d_{j+1} − d_j) / 2 · B
 
-whatever the stop point inside the band is (a servo that always stops at the band's edge
-moves by one step at each trigger, one that stops anywhere by up to a band: both are rows).
+whatever the stop point inside the band is, as long as where the band's edge falls between
+two steps is as likely anywhere (a servo that stops at its band's edge follows each step by one
+step once it moves: its overshoot is a whole ``δ``, and its band reads up to one step wide).
 The same-way pairs fix ``1/k`` (µs of setpoint per rad of body turn, the servos' sag
 included), the reversals ``B``. A move too small to see (under the detection threshold)
 merges two triggers into one: the row is then off by that move, at most the threshold's
-worth of µs (about 0.5 µs on the paper's robot), which the residuals carry into ``σ``.
+worth of µs (0.7–1.2 µs on the paper's robot), which the prior and the residuals carry into
+``σ``.
 
 The probe (:class:`BandProbe`) decides the next pulse from each window's turn: it steps by
 :data:`STEP_US` in the direction :data:`PATTERN` says until a turn beyond the threshold (the
@@ -49,8 +51,8 @@ STEP_US = 0.5
 #: The trigger directions in order (+1: increasing pulse): two each way, so the pairs of
 #: successive triggers alternate between same-way (the scale ``1/k``) and reversals (the band).
 PATTERN = (1, 1, -1, -1, 1, 1, -1, -1, 1)
-#: A window's turn along the servo's axis beyond this many of its noise σ is a move (the
-#: probe's some 150 windows per servo: a false trigger at 5σ is a one-in-ten-thousand event).
+#: A window's turn along the servo's axis beyond this many of its noise σ is a move (some
+#: 50-100 windows a servo: at 5σ a false trigger is about a one-in-30 000 event per servo).
 DETECT_SIGMAS = 5.0
 #: Give up a direction after stepping this far without a trigger, µs: no servo's band is
 #: this wide (the twin's widest is 8 µs); the body does not turn with this servo.
