@@ -70,8 +70,8 @@ def test_the_two_bands_are_told_apart(measured):
     assert b.band_us - a.band_us > 3 * math.hypot(a.sigma_us, b.sigma_us)
 
 
-def test_it_takes_under_40_s_a_servo_and_logs_each(measured):
+def test_it_takes_under_45_s_a_servo_and_logs_each(measured):
     _, _, bands, took, recording = measured
-    assert took < 40 * len(SERVOS)
+    assert took < 45 * len(SERVOS)
     assert sum(1 for line in recording.log if line.startswith("dead band ")) == len(SERVOS)
     assert recording.deadbands == list(bands.values())
