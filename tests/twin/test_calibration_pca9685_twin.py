@@ -10,6 +10,7 @@ pulse limits shrunk by the uncalibrated clock's ±5 %. The fit finds the board's
 from __future__ import annotations
 
 import json
+import math
 import re
 import subprocess
 import sys
@@ -61,8 +62,9 @@ def test_hexopt_calibrate_writes_a_calibration_of_the_pca9685_twin(pca_calibrati
 def test_hexopt_level_on_the_pca9685_twin_uses_the_calibration(pca_calibration, pca9685_model, tmp_path):
     """The Fig. 7 run with the calibration: it is named in the summary, the board runs at its
     clock and the limits shrink by its 3σ only, and the body levels within the band in one
-    iteration (build seed 0: 0.13° true tilt); uncalibrated the ±5 % cuts the knees' range and
-    it gives up (3.60°): docs/pca9685.md."""
+    iteration — the band is on roll and on pitch, and the twin's true roll and pitch are each
+    inside it (build seed 0: −0.21°, −0.23°, 0.31° of tilt) —; uncalibrated the ±5 % cuts the
+    knees' range and it gives up (3.60°): docs/pca9685.md."""
     out, _ = pca_calibration
     tilts = {}
     for name, extra in (("calibrated", ("--calibration", str(out))), ("uncalibrated", ())):
@@ -74,7 +76,8 @@ def test_hexopt_level_on_the_pca9685_twin_uses_the_calibration(pca_calibration, 
         if name == "calibrated":
             assert s["calibration"] == str(out)
             assert s["outcome"] == "done" and s["iterations"] == 1
+            assert abs(s["true_roll_deg"]) < 0.3 and abs(s["true_pitch_deg"]) < 0.3, s
             assert not any("uncalibrated" in n for n in s["calibration_notes"])
         else:
             assert any("PCA9685 clock uncalibrated" in n for n in s["calibration_notes"])
-    assert tilts["calibrated"] < 0.3 < tilts["uncalibrated"]
+    assert tilts["calibrated"] < 0.3 * math.sqrt(2) and 10 * tilts["calibrated"] < tilts["uncalibrated"]
