@@ -34,12 +34,14 @@ METHOD = ("reversal at two headings with the body on a stand, then on the feet o
           "of poses (feet on level planes at three stance heights and on tilted planes); nonlinear "
           "least squares on the model's kinematics with compliant knees, the feet's height and "
           "linkage errors, the plate's tilt and the accelerometer's tilt sensitivity; the "
-          "compliance's prior from the model's servos")
+          "compliance's prior from the model's servos; the level reference's temperature coefficient "
+          "from each measurement's die temperature")
 #: The 3-DOF robot's :data:`METHOD` (:func:`method_of`).
 SERIAL_METHOD = ("reversal at two headings with the body on a stand, then on the feet with the body raised, "
                  "lowered, tilted and shifted over them and each leg lifted in turn; nonlinear least squares "
                  "on the model's serial kinematics with compliant joints, the feet's height and the femurs' "
-                 "and tibias' lengths, the plate's tilt and the accelerometer's tilt sensitivity")
+                 "and tibias' lengths, the plate's tilt and the accelerometer's tilt sensitivity; the level "
+                 "reference's temperature coefficient from each measurement's die temperature")
 #: The 3-DOF robot's :data:`METHOD` on PCA9685 boards, whose clocks the fit finds: no leg lifted
 #: to be measured on five feet, every foot set down anew after each move
 #: (:class:`hexopt.calibration.procedure._SerialPoses`).
@@ -47,7 +49,8 @@ SERIAL_CLOCK_METHOD = ("reversal at two headings with the body on a stand, then 
                        "lowered, tilted and shifted over them, each foot lifted and set down again after every "
                        "move; nonlinear least squares on the model's serial kinematics with compliant joints, "
                        "the feet's height and the femurs' and tibias' lengths, the plate's tilt, the "
-                       "accelerometer's tilt sensitivity and each PCA9685 board's clock")
+                       "accelerometer's tilt sensitivity and each PCA9685 board's clock; the level "
+                       "reference's temperature coefficient from each measurement's die temperature")
 #: Position error at which an analog servo's amplifier reaches full drive, rad: its closed-loop
 #: stiffness at the shaft is the stall torque over it (the model's ``[servos] stall_torque_Nm``:
 #: 0.294 N·m for the HS-311 class, 2.7 N·m/rad; 0.755 N·m for the HS-645MG, 6.9 N·m/rad). The
@@ -91,6 +94,13 @@ SERIAL_PRIOR_SIGMA = np.array([math.radians(3.0)] * 2 + [0.05] * 12 + [math.radi
 #: its internal oscillator's ±5 % (:data:`hexopt.robot.servo.PCA9685_OSCILLATOR_TOLERANCE`) as a
 #: uniform tolerance.
 CLOCK_PRIOR_SIGMA = PCA9685_OSCILLATOR_TOLERANCE / math.sqrt(3)
+#: Prior 1σ of the level reference's temperature coefficient, per axis (paper roll, pitch),
+#: rad/°C: the datasheet's zero-g drift (MPU-6050 §6.2: ±35 mg over 0–70 °C on X and Y,
+#: :data:`hexopt.calibration.file.ZERO_G_TEMPCO_MG_PER_C`, 0.5 mg/°C ≈ 0.029°/°C) taken as
+#: the 1σ, not as a uniform's bound: the datasheet's figures are typical, not limits, and a
+#: calibration whose measurements cannot see the coefficient then states the datasheet's drift
+#: as its own (the runner's drift bound stays what it was without the coefficient).
+TEMPCO_PRIOR_SIGMA = 0.5e-3
 #: The fit's rms whitened residual above which its model does not describe the robot
 #: (:func:`check_fit`), σ. A fit that describes it lands near 1 (the reference robots as built
 #: 0.8–1.2); with 60–140 residuals an rms of 2 has a chance far below 1e-6 from noise alone.
@@ -176,6 +186,9 @@ class Measurement:
     #: A 3-DOF robot's commanded (coxa, femur, tibia) per leg, (6, 3) rad (``knees`` and
     #: ``hips`` then None).
     joints: np.ndarray | None = None
+    #: The IMU's die temperature while the reading was averaged (TEMP_OUT), °C; NaN: unknown
+    #: (the fit then has no temperature coefficient, :func:`estimate`).
+    temperature_c: float = math.nan
 
     def predicted(self, model, theta):
         """What the measurement model of ``model``'s leg kind (:func:`layout`) predicts for it:
@@ -198,6 +211,36 @@ class Estimate:
     unobserved: tuple[str, ...]
     rms_residual: float
     iterations: int
+    #: Where ``theta`` keeps the level reference's temperature coefficient (roll, pitch, rad/°C:
+    #: the reading's level reference is ``level + c (T − temperature_c)``), None when the fit
+    #: has none (a measurement without its temperature).
+    tempco_index: int | None = None
+    #: The temperature the level reference is fitted at (the measurements' median), °C.
+    temperature_c: float = math.nan
+
+    @property
+    def tempco(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(c, 1σ)``, each (2,) rad/°C (paper roll, pitch), or None without the coefficient."""
+        if self.tempco_index is None:
+            return None
+        k = slice(self.tempco_index, self.tempco_index + 2)
+        return self.theta[k], self.sigma[k]
+
+    def level_at(self, layout_level: slice, temperature_c: float) -> tuple[np.ndarray, np.ndarray]:
+        """The level reference at ``temperature_c`` (°C) and its 1σ, each (2,) rad:
+        ``level + c (T − temperature_c)`` with the covariance of the two; the fitted level
+        itself without the coefficient. ``layout_level``: the layout's ``LEVEL`` slice."""
+        level = np.array(self.theta[layout_level], float)
+        if self.tempco_index is None:
+            return level, np.array(self.sigma[layout_level], float)
+        d = temperature_c - self.temperature_c
+        out, sig = level.copy(), np.zeros(2)
+        for a in range(2):
+            i, k = layout_level.start + a, self.tempco_index + a
+            out[a] += self.theta[k] * d
+            c = self.covariance
+            sig[a] = math.sqrt(max(c[i, i] + 2 * d * c[i, k] + d * d * c[k, k], 0.0))
+        return out, sig
 
 
 def fitted_joints(model) -> tuple[str, ...]:
@@ -218,6 +261,18 @@ def _stop_points(model) -> list[tuple[int, int, float]]:
     lay = layout(model)
     return [(lay.offset_index(joint, i), i, stop_point_sigma(leg.servo(joint)))
             for joint in fitted_joints(model) for i, leg in enumerate(model.legs)]
+
+
+def _reading(model, m: Measurement, theta, tempco: int | None, t_ref: float):
+    """What ``m`` reads by the fit's parameters ``theta`` (a list, floats or symbols): the
+    leg kind's model on the parameters before ``tempco``, plus the level reference's change
+    with the die temperature, ``c (T − t_ref)`` per axis (``c`` at ``theta[tempco:tempco + 2]``;
+    nothing with ``tempco`` None)."""
+    if tempco is None:
+        return m.predicted(model, theta)
+    roll, pitch = m.predicted(model, theta[:tempco])
+    d = m.temperature_c - t_ref
+    return roll + theta[tempco] * d, pitch + theta[tempco + 1] * d
 
 
 def _whitening(model, measurements, theta0, stop_points: bool = True):
@@ -242,10 +297,11 @@ def _whitening(model, measurements, theta0, stop_points: bool = True):
     return out
 
 
-def _residual_functions(model, measurements, theta0, stop_points: bool = True):
-    """(r(θ), J(θ)) for the whitened measurement residuals, through CasADi when it is
-    installed."""
-    W = _whitening(model, measurements, theta0, stop_points)
+def _residual_functions(model, measurements, theta0, stop_points: bool = True, tempco: int | None = None,
+                        t_ref: float = math.nan):
+    """(r(θ), J(θ)) for the whitened measurement residuals (the temperature coefficient at
+    ``theta[tempco:]``, :func:`_reading`), through CasADi when it is installed."""
+    W = _whitening(model, measurements, theta0 if tempco is None else theta0[:tempco], stop_points)
     n = len(theta0)
     try:
         import casadi as ca
@@ -255,7 +311,7 @@ def _residual_functions(model, measurements, theta0, stop_points: bool = True):
         th = ca.SX.sym("theta", n)
         res = []
         for m, w in zip(measurements, W):
-            roll, pitch = m.predicted(model, [th[i] for i in range(n)])
+            roll, pitch = _reading(model, m, [th[i] for i in range(n)], tempco, t_ref)
             e = (m.roll - roll, m.pitch - pitch)
             res += [w[0, 0] * e[0] + w[0, 1] * e[1], w[1, 0] * e[0] + w[1, 1] * e[1]]
         r = ca.vertcat(*res)
@@ -269,7 +325,7 @@ def _residual_functions(model, measurements, theta0, stop_points: bool = True):
     def r_of(theta):
         out = []
         for m, w in zip(measurements, W):
-            roll, pitch = m.predicted(model, list(theta))
+            roll, pitch = _reading(model, m, list(theta), tempco, t_ref)
             out += list(w @ np.array([m.roll - roll, m.pitch - pitch]))
         return np.array(out)
 
@@ -330,6 +386,14 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=None,
     measurement noise (:func:`_whitening`; False: the IMU's standard error alone, for data
     without it).
 
+    When every measurement carries its die temperature, the level reference is fitted as
+    ``level + c (T − T_ref)`` per axis, ``T_ref`` the measurements' median temperature and
+    ``c`` two more parameters after the layout's (and the boards' clocks), prior 0 ±
+    :data:`TEMPCO_PRIOR_SIGMA` (:attr:`Estimate.tempco`). What tells ``c``: the level
+    reference read at two temperatures, which the stand's reversal gives (twice, with a warm
+    step between, :meth:`hexopt.calibration.procedure.Calibrator.run`); without a spread of
+    temperature it stays at its prior.
+
     The compliance is kept ≥ 0 (a servo that pushes its foot down under load does not exist).
 
     Raises
@@ -344,7 +408,12 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=None,
             raise CalibrationError(f"measurement {i}: not finite or no standard error")
     mean, sigma0 = prior(model, prior_sigma)
     kappa = layout(model).COMPLIANCE
-    rj = _residual_functions(model, measurements, mean, stop_point_noise)
+    tempco, t_ref = None, math.nan
+    temps = [m.temperature_c for m in measurements]
+    if all(math.isfinite(t) for t in temps):
+        tempco, t_ref = mean.size, float(np.median(temps))
+        mean, sigma0 = np.r_[mean, 0.0, 0.0], np.r_[sigma0, [TEMPCO_PRIOR_SIGMA] * 2]
+    rj = _residual_functions(model, measurements, mean, stop_point_noise, tempco, t_ref)
     w = 1.0 / sigma0
 
     def full(theta):
@@ -381,7 +450,8 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=None,
     n_meas = 2 * len(measurements)
     rms = math.sqrt(float(r[:n_meas] @ r[:n_meas]) / n_meas)
     return Estimate(theta=theta, sigma=np.sqrt(np.diag(cov)), covariance=cov,
-                    unobserved=_unobserved(model, cov, w), rms_residual=rms, iterations=it)
+                    unobserved=_unobserved(model, cov, w), rms_residual=rms, iterations=it,
+                    tempco_index=tempco, temperature_c=t_ref)
 
 
 def _unobserved(model, cov, w) -> tuple[str, ...]:

@@ -15,6 +15,10 @@ TOML, units in the keys (the model file's conventions). The layout ``hexopt cali
     level_pitch_deg = -1.203
     level_roll_sigma_deg = 0.018
     level_pitch_sigma_deg = 0.017
+    level_roll_tempco_deg_per_C = 0.0217          # optional, all four: the level reference at die
+    level_pitch_tempco_deg_per_C = 0.0281         # temperature T is level + tempco (T - temperature_C)
+    level_roll_tempco_sigma_deg_per_C = 0.0051    # (Calibration.level_at); their 1 sigma
+    level_pitch_tempco_sigma_deg_per_C = 0.0051
     tilt_sensitivity = [0.0008, 0.0033, 0.0028, 0.0085]   # optional
 
     [identity]                         # optional: the robot it was made on
@@ -79,6 +83,18 @@ ZERO_G_TEMPCO_MG_PER_C = 35.0 / 70.0
 #: Without a band to compare with, a temperature this far from the calibration's (°C) gets a
 #: warning (up to 0.14° of drift).
 TEMPERATURE_WARNING_C = 5.0
+#: The zero-g offset's curvature with temperature a linear coefficient leaves, mg/°C², per
+#: axis: what a file with the temperature coefficient adds to its drift bound, times the
+#: distance squared (0.36 mg ≈ 0.021° at 6 °C). [assumed] The datasheet gives only the drift
+#: over 0–70 °C, no curvature; the twin's validation family draws its quadratic term within it
+#: (:class:`hexopt.sim.as_built.AsBuiltSpec`).
+ZERO_G_CURVATURE_MG_PER_C2 = 0.01
+#: ``[imu]``'s optional temperature coefficient keys, °/°C (all four or none): the level
+#: reference at die temperature T is ``level + tempco (T − temperature_C)``.
+_TEMPCO_KEYS = ("level_roll_tempco_deg_per_C", "level_pitch_tempco_deg_per_C",
+                "level_roll_tempco_sigma_deg_per_C", "level_pitch_tempco_sigma_deg_per_C")
+#: The largest coefficient a file may hold, °/°C (ten times the datasheet's drift).
+_TEMPCO_MAX_DEG_PER_C = 0.3
 #: The layout :meth:`Calibration.to_toml` writes and the newest :func:`read` reads: 1, the per-leg
 #: knee tables (a file without ``format_version``); 2, the ``[joints.<leg>.<joint>]`` tables.
 FORMAT_VERSION = 2
@@ -104,7 +120,7 @@ _KNEE_ARGUMENTS = ("knee_gain", "knee_gain_sigma", "knee_offset", "knee_offset_s
 _TOP_KEYS = ("format_version", "model_sha256", "model_name", "date", "method", "temperature_C", "controller",
              "imu", "identity", "joints", "deadband", "load", "unobserved")
 _IMU_KEYS = ("level_roll_deg", "level_pitch_deg", "level_roll_sigma_deg", "level_pitch_sigma_deg",
-             "tilt_sensitivity", "accel_scale", "accel_scale_sigma", "accel_scale_tilt_deg")
+             "tilt_sensitivity", "accel_scale", "accel_scale_sigma", "accel_scale_tilt_deg") + _TEMPCO_KEYS
 #: ``[imu]``'s optional accelerometer scale keys: (key, range in the file's units).
 _SCALE_KEYS = (("accel_scale", (0.5, 1.5)), ("accel_scale_sigma", (0.0, 0.1)),
                ("accel_scale_tilt_deg", (0.0, 30.0)))
@@ -251,12 +267,20 @@ class Calibration:
     #: Each measured servo's full dead band and its 1σ, µs, ``{"<leg>.<joint>": (band, σ)}``
     #: (``[deadband.<leg>.<joint>]``); None in files without them.
     deadbands: dict | None = None
+    #: The level reference's temperature coefficient, (roll, pitch) rad/°C: the level reference
+    #: at die temperature T is ``imu_level + c (T − temperature_c)`` (:meth:`level_at`;
+    #: ``[imu] level_roll_tempco_deg_per_C`` …); None in files without it (then 0, and the
+    #: datasheet's drift bound, :meth:`reference_drift_bound`).
+    imu_level_tempco: tuple[float, float] | None = None
+    #: Its 1σ, rad/°C (``[imu] level_roll_tempco_sigma_deg_per_C`` …).
+    imu_level_tempco_sigma: tuple[float, float] | None = None
 
     def __init__(self, model_sha256, model_name, date, method, temperature_c, imu_level,
                  imu_level_sigma, knee_gain=None, knee_gain_sigma=None, knee_offset=None,
                  knee_offset_sigma=None, unobserved=(), knee_compliance=None, com_xy=None,
                  imu_tilt_sensitivity=None, *, joints=None, accel_scale=None, imu_self_test=None,
-                 maestro_serial_number=None, clock_factor=None, clock_factor_sigma=None, deadbands=None):
+                 maestro_serial_number=None, clock_factor=None, clock_factor_sigma=None, deadbands=None,
+                 imu_level_tempco=None, imu_level_tempco_sigma=None):
         entries = _joint_entries(joints, (knee_gain, knee_gain_sigma, knee_offset, knee_offset_sigma))
         values = dict(model_sha256=model_sha256, model_name=model_name, date=date, method=method,
                       temperature_c=temperature_c, imu_level=imu_level, imu_level_sigma=imu_level_sigma,
@@ -265,7 +289,8 @@ class Calibration:
                       accel_scale=None if accel_scale is None else tuple(float(v) for v in accel_scale),
                       imu_self_test=None if imu_self_test is None else tuple(int(v) for v in imu_self_test),
                       maestro_serial_number=None if maestro_serial_number is None else str(maestro_serial_number),
-                      **_clock_values(clock_factor, clock_factor_sigma), deadbands=_deadband_values(deadbands))
+                      **_clock_values(clock_factor, clock_factor_sigma), deadbands=_deadband_values(deadbands),
+                      **_tempco_values(imu_level_tempco, imu_level_tempco_sigma))
         for k, v in values.items():
             object.__setattr__(self, k, v)
 
@@ -356,29 +381,46 @@ class Calibration:
             legs.append(leg)
         return dataclasses.replace(model, legs=tuple(legs)), notes
 
-    def imu_correction(self, model) -> np.ndarray:
+    def level_at(self, temperature_c: float | None = None) -> tuple[float, float]:
+        """The level reference (paper roll, pitch, rad) at die temperature ``temperature_c``
+        (°C): ``imu_level + c (T − temperature_c)`` with the file's coefficient
+        (:attr:`imu_level_tempco`); ``imu_level`` itself without one or without a temperature."""
+        if self.imu_level_tempco is None or temperature_c is None or not math.isfinite(temperature_c):
+            return self.imu_level
+        d = temperature_c - self.temperature_c
+        return (self.imu_level[0] + self.imu_level_tempco[0] * d, self.imu_level[1] + self.imu_level_tempco[1] * d)
+
+    def imu_correction(self, model, temperature_c: float | None = None) -> np.ndarray:
         """(3, 3) linear map in IMU axes for every raw accelerometer vector: the rotation taking
-        what the IMU reads on a level body onto what a perfectly mounted IMU reads there
-        (``model.imu_rotation.T @ z``), then, with ``imu_tilt_sensitivity``, (I + E)⁻¹ on the
-        two tilt components (x and y against z: for the paper's small angles, roll ≈ x/z and
-        pitch ≈ y/z), so that a tilt reads as large as the gains calibrated with it say."""
-        R = self._level_rotation(model)
+        what the IMU reads on a level body (at die temperature ``temperature_c``, °C:
+        :meth:`level_at`; the calibration's without it) onto what a perfectly mounted IMU reads
+        there (``model.imu_rotation.T @ z``), then, with ``imu_tilt_sensitivity``, (I + E)⁻¹ on
+        the two tilt components (x and y against z: for the paper's small angles, roll ≈ x/z
+        and pitch ≈ y/z), so that a tilt reads as large as the gains calibrated with it say."""
+        R = self._level_rotation(model, temperature_c)
         if self.imu_tilt_sensitivity is None:
             return R
         S = np.eye(3)  # E is in the IMU's axes, whose z is the body's on every model here
         S[:2, :2] = np.linalg.inv(np.eye(2) + np.reshape(self.imu_tilt_sensitivity, (2, 2)))
         return S @ R
 
-    def _level_rotation(self, model) -> np.ndarray:
-        """(3, 3) rotation in IMU axes taking what the IMU reads on a level body onto what a
-        perfectly mounted IMU reads there (``model.imu_rotation.T @ z``)."""
-        return tilt.rotation_between(level_up_imu(self.imu_level), model.imu_rotation.T @ tilt.Z)
+    def _level_rotation(self, model, temperature_c: float | None = None) -> np.ndarray:
+        """(3, 3) rotation in IMU axes taking what the IMU reads on a level body (at
+        ``temperature_c``: :meth:`level_at`) onto what a perfectly mounted IMU reads there
+        (``model.imu_rotation.T @ z``)."""
+        return tilt.rotation_between(level_up_imu(self.level_at(temperature_c)), model.imu_rotation.T @ tilt.Z)
 
     def reference_drift_bound(self, temperature_c: float) -> float:
-        """How far the IMU's level reference may have drifted at die temperature
-        ``temperature_c`` (°C) from the calibration's, per axis, rad
-        (:data:`ZERO_G_TEMPCO_MG_PER_C`)."""
-        return math.atan(ZERO_G_TEMPCO_MG_PER_C * 1e-3 * abs(temperature_c - self.temperature_c))
+        """How far the IMU's level reference may be off at die temperature ``temperature_c``
+        (°C), per axis, rad. Without the file's coefficient: the datasheet's drift from the
+        calibration's temperature (:data:`ZERO_G_TEMPCO_MG_PER_C`). With it (the reference
+        then corrected by :meth:`level_at`): what the coefficient's 1σ leaves, ``|ΔT| σ_c``
+        (the larger axis), plus the curvature's worst case
+        (:data:`ZERO_G_CURVATURE_MG_PER_C2` · ΔT²)."""
+        d = abs(temperature_c - self.temperature_c)
+        if self.imu_level_tempco_sigma is None:
+            return math.atan(ZERO_G_TEMPCO_MG_PER_C * 1e-3 * d)
+        return d * max(self.imu_level_tempco_sigma) + math.atan(ZERO_G_CURVATURE_MG_PER_C2 * 1e-3 * d * d)
 
     def temperature_note(self, temperature_c: float, tolerance: float | None = None) -> str | None:
         """A warning when the IMU is far enough from the calibration temperature to matter,
@@ -389,6 +431,13 @@ class Calibration:
         if (bound <= 0.5 * tolerance) if tolerance is not None else abs(d) <= TEMPERATURE_WARNING_C:
             return None
         versus = "" if tolerance is None else f", more than half the +-{math.degrees(tolerance):g} deg band"
+        if self.imu_level_tempco is not None:
+            return (f"IMU at {temperature_c:.1f} C, {d:+.1f} C from the calibration's "
+                    f"{self.temperature_c:.1f} C: its level reference, corrected by the calibration's "
+                    f"temperature coefficient, may still be off by up to {math.degrees(bound):.3f} deg "
+                    f"(the coefficient's 1 sigma, {math.degrees(max(self.imu_level_tempco_sigma)):.4f} "
+                    f"deg/C, and {ZERO_G_CURVATURE_MG_PER_C2:g} mg/C^2 of curvature){versus}: calibrate at "
+                    f"the temperature the robot works at, or with a warm step (hexopt calibrate --warm-step)")
         return (f"IMU at {temperature_c:.1f} C, {d:+.1f} C from the calibration's "
                 f"{self.temperature_c:.1f} C: its level reference may have drifted by up to "
                 f"{math.degrees(bound):.3f} deg (datasheet: {ZERO_G_TEMPCO_MG_PER_C:g} mg/C){versus}: "
@@ -428,6 +477,7 @@ class Calibration:
                f"level_pitch_deg = {deg(self.imu_level[1]):.5f}\n",
                f"level_roll_sigma_deg = {deg(self.imu_level_sigma[0]):.5f}\n",
                f"level_pitch_sigma_deg = {deg(self.imu_level_sigma[1]):.5f}\n",
+               *_tempco_lines(self.imu_level_tempco, self.imu_level_tempco_sigma),
                *([] if self.imu_tilt_sensitivity is None else [
                    "tilt_sensitivity = [" + ", ".join(f"{v:.6f}" for v in self.imu_tilt_sensitivity) + "]\n"]),
                *([] if self.accel_scale is None else [
@@ -450,6 +500,41 @@ class Calibration:
             Path(path).write_text(self.to_toml(), encoding="utf-8")
         except OSError as exc:
             raise CalibrationFileError(f"cannot write the calibration {path}: {exc.strerror}") from None
+
+
+def _tempco_values(tempco, sigma) -> dict:
+    """``imu_level_tempco`` and its 1σ as pairs of floats, both or neither."""
+    if (tempco is None) != (sigma is None):
+        raise ValueError(f"imu_level_tempco {tempco!r} and imu_level_tempco_sigma {sigma!r}: both or neither")
+    pair = (lambda v: None if v is None else (float(v[0]), float(v[1])))  # noqa: E731
+    return {"imu_level_tempco": pair(tempco), "imu_level_tempco_sigma": pair(sigma)}
+
+
+def _tempco_lines(tempco, sigma) -> list[str]:
+    """``[imu]``'s temperature coefficient lines, °/°C (none without it)."""
+    if tempco is None:
+        return []
+    return [f"{key} = {math.degrees(v):.6f}\n" for key, v in zip(_TEMPCO_KEYS, (*tempco, *sigma))]
+
+
+def _tempco(path, imu: dict) -> dict:
+    """``[imu]``'s temperature coefficient and its 1σ (optional, all four keys or none), rad/°C;
+    a coefficient beyond :data:`_TEMPCO_MAX_DEG_PER_C` or a σ not above 0 is refused."""
+    present = [k for k in _TEMPCO_KEYS if k in imu]
+    if not present:
+        return {}
+    if len(present) != len(_TEMPCO_KEYS):
+        missing = next(k for k in _TEMPCO_KEYS if k not in imu)
+        raise CalibrationFileError(f"{path}: imu.{missing} is missing (the temperature coefficient needs "
+                                   f"{', '.join(_TEMPCO_KEYS)})")
+    v = [_number(path, imu, k, "imu.") for k in _TEMPCO_KEYS]
+    for key, x in zip(_TEMPCO_KEYS, v):
+        if abs(x) > _TEMPCO_MAX_DEG_PER_C or ("sigma" in key and x <= 0):
+            raise CalibrationFileError(f"{path}: imu.{key} = {x}: expected "
+                                       + ("above 0 and " if "sigma" in key else "")
+                                       + f"within +-{_TEMPCO_MAX_DEG_PER_C:g} deg/C")
+    return {"imu_level_tempco": (math.radians(v[0]), math.radians(v[1])),
+            "imu_level_tempco_sigma": (math.radians(v[2]), math.radians(v[3]))}
 
 
 def _clock_values(factor, sigma) -> dict:
@@ -867,7 +952,7 @@ def read(path, model, text: str | None = None) -> Calibration:
     cal = Calibration(
         model_sha256=doc["model_sha256"], model_name=doc["model_name"], date=doc["date"],
         method=doc["method"], temperature_c=_number(path, doc, "temperature_C", ""),
-        **_imu_level(path, imu),
+        **_imu_level(path, imu), **_tempco(path, imu),
         joints=(_v1_joints if version == 1 else _v2_joints)(path, doc, model),
         unobserved=_unobserved(path, doc), imu_tilt_sensitivity=_tilt_sensitivity(path, imu),
         accel_scale=_accel_scale(path, imu), **_load(path, doc), **_identity(path, doc),

@@ -14,7 +14,10 @@ in steps, a 3-DOF robot's body along its path over feet that stay where they sta
 over (a Maestro's moving flag; a controller without one, a PCA9685: the end of the host's ramp,
 :mod:`hexopt.loop.commander`), wait :data:`SETTLE_S` and until the IMU says still, then average the
 accelerometer for :data:`MEASURE_S` into the paper's (roll, pitch) of the raw IMU reading and
-its standard error. The die temperature is recorded throughout. With ``deadbands``, before the
+its standard error. The die temperature is recorded throughout, and each measurement carries
+its own window's (:attr:`hexopt.calibration.estimate.Measurement.temperature_c`: what the fit's
+level reference's temperature coefficient is told by). With a warm step the stand's reversal
+follows once more after the floor, the robot powered at its stance meanwhile (:meth:`Calibrator.run`). With ``deadbands``, before the
 first heading's poses each servo whose move turns the body has its dead band measured
 (:mod:`hexopt.calibration.deadband_run`: its pulse stepped by half a µs until the gyro sees the
 body turn, then back, four reversals). On PCA9685 boards, whose clock
@@ -252,6 +255,8 @@ class Calibrator:
                     raise
 
     def _measure(self, gyro_bias, n: int) -> tuple[float, float, float]:
+        """(roll, pitch, standard error per axis), rad, of ``n`` still samples; their mean die
+        temperature goes to the recording (:attr:`Recording.temperatures_c`, last)."""
         estimator = GravityEstimator(self.model.imu_rotation, detector=self.detector, gyro_bias=gyro_bias)
         deadline = self.now() + TIMEOUT_S
         self._wait_still(gyro_bias, deadline)
@@ -297,9 +302,11 @@ class Calibrator:
         se = est.stderr_rad / math.sqrt(2)
         self.recording.measurements.append(dataclasses.replace(
             self.poser.measurement(self.poser.rest_pose(), heading, (roll, pitch, se)),
-            support=(False,) * len(self.model.leg_names), on_stand=True))
+            support=(False,) * len(self.model.leg_names), on_stand=True,
+            temperature_c=self.recording.temperatures_c[-1]))
         self.recording.log.append(f"stand, heading {math.degrees(heading):.0f} deg: roll {math.degrees(roll):+.4f} "
-                                  f"pitch {math.degrees(pitch):+.4f} deg (+-{math.degrees(se):.4f})")
+                                  f"pitch {math.degrees(pitch):+.4f} deg (+-{math.degrees(se):.4f}), "
+                                  f"IMU at {self.recording.temperatures_c[-1]:.2f} C")
 
     def run_heading(self, heading: float) -> None:
         """Measure every planned pose at ``heading`` (rad; the robot already turned there)."""
@@ -318,7 +325,9 @@ class Calibrator:
             self.poser.go(pose)
             n = self.level_measure_n if pose.is_level_reference else self.measure_n
             roll, pitch, se = self._measure(bias, n)
-            self.recording.measurements.append(self.poser.measurement(pose, heading, (roll, pitch, se)))
+            self.recording.measurements.append(dataclasses.replace(
+                self.poser.measurement(pose, heading, (roll, pitch, se)),
+                temperature_c=self.recording.temperatures_c[-1]))
             self.recording.log.append(f"heading {math.degrees(heading):.0f} deg, pose {k + 1}/{len(self.poses)}: "
                                       f"roll {math.degrees(roll):+.4f} pitch {math.degrees(pitch):+.4f} deg "
                                       f"(+-{math.degrees(se):.4f})")
@@ -340,9 +349,16 @@ class Calibrator:
                                            f"{e.rows} pairs, {b.seconds:.0f} s)" if e else f"not measured: {b.note}"))
         return bands
 
-    def run(self, turn) -> Recording:
+    def run(self, turn, warm_step_s: float | None = None) -> Recording:
         """The whole plan: ``turn(place, heading)`` before each heading of each reversal,
-        ``place`` "stand" (the body on the stand) and then "floor" (the robot on its feet)."""
+        ``place`` "stand" (the body on the stand) and then "floor" (the robot on its feet).
+
+        ``warm_step_s``: then the warm step: the robot stands at its stance, powered, for that
+        long (s) while its IMU's die warms, and the stand's reversal is measured again
+        (``turn("stand", heading)`` once more for each heading): the level reference at a
+        second die temperature, which is what tells the fit its temperature coefficient
+        (:func:`hexopt.calibration.estimate.estimate`). Worth it only on an IMU powered up
+        shortly before: the warm-up is about 3 °C with a time constant of about 5 min."""
         for heading in pl.HEADINGS:
             turn("stand", heading)
             self.run_stand(heading)
@@ -350,6 +366,13 @@ class Calibrator:
             turn("floor", heading)
             self.run_heading(heading)
         self.poser.go(self.poser.rest_pose(), approach=False)
+        if warm_step_s:
+            self.recording.log.append(f"warm step: {warm_step_s:.0f} s powered at the stance, IMU at "
+                                      f"{self.recording.temperatures_c[-1]:.2f} C before")
+            self.sleep(warm_step_s)
+            for heading in pl.HEADINGS:
+                turn("stand", heading)
+                self.run_stand(heading)
         return self.recording
 
 

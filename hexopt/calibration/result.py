@@ -51,10 +51,17 @@ def calibration_from(model, est: Estimate, *, temperature_c: float, method: str,
     robot's identity; with the recording's ``deadbands`` (:func:`measured_deadbands`), each
     measured servo's dead band. One ``[joints.<leg>.<joint>]`` entry per fitted joint
     (:func:`~hexopt.calibration.estimate.fitted_joints`: the knees, or a 3-DOF robot's femurs
-    and tibias — its coxas are not observable and have none)."""
+    and tibias — its coxas are not observable and have none). A fit with the level
+    reference's temperature coefficient (:attr:`~hexopt.calibration.estimate.Estimate.tempco`)
+    gives the level reference at ``temperature_c`` (:meth:`~hexopt.calibration.estimate.Estimate.level_at`)
+    and the coefficient with its 1σ."""
     th, sg = est.theta, est.sigma
     lay = layout(model)
-    level = (float(th[lay.LEVEL][0]), float(th[lay.LEVEL][1]))
+    at, at_sigma = est.level_at(lay.LEVEL, float(temperature_c))
+    level = (float(at[0]), float(at[1]))
+    tempco = {} if est.tempco is None else {
+        "imu_level_tempco": tuple(float(v) for v in est.tempco[0]),
+        "imu_level_tempco_sigma": tuple(float(v) for v in est.tempco[1])}
     joints = {}
     for i, leg in enumerate(model.leg_names):
         for joint in fitted_joints(model):
@@ -71,7 +78,7 @@ def calibration_from(model, est: Estimate, *, temperature_c: float, method: str,
         temperature_c=float(temperature_c), imu_level=level,
         accel_scale=accel_scale_from(magnitudes, level), imu_self_test=imu_self_test,
         maestro_serial_number=maestro_serial_number,
-        imu_level_sigma=(float(sg[lay.LEVEL][0]), float(sg[lay.LEVEL][1])), joints=joints,
+        imu_level_sigma=(float(at_sigma[0]), float(at_sigma[1])), joints=joints, **tempco,
         unobserved=est.unobserved, imu_tilt_sensitivity=tuple(float(v) for v in th[lay.IMU_SCALE]),
         deadbands=measured_deadbands(deadbands), **load, **fitted_clock(model, th, sg))
 
@@ -98,6 +105,9 @@ def report(cal: Calibration, *, truth: dict | None = None, extra: dict | None = 
     if cal.clock_factor is not None:  # PCA9685 boards: each one's oscillator / the model's
         out["estimate"]["clock_factor"] = list(cal.clock_factor)
         out["uncertainty"]["clock_factor"] = list(cal.clock_factor_sigma)
+    if cal.imu_level_tempco is not None:  # the level reference's temperature coefficient
+        out["estimate"]["imu_level_tempco_deg_per_C"] = [deg(v) for v in cal.imu_level_tempco]
+        out["uncertainty"]["imu_level_tempco_deg_per_C"] = [deg(v) for v in cal.imu_level_tempco_sigma]
     if cal.deadbands:  # each measured servo's full dead band, µs
         out["estimate"]["deadband_us"] = {k: v[0] for k, v in cal.deadbands.items()}
         out["uncertainty"]["deadband_us"] = {k: v[1] for k, v in cal.deadbands.items()}

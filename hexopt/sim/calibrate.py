@@ -45,6 +45,9 @@ FLOOR_INCLINATION = math.radians(0.5)
 TURN_S = 30.0
 #: The placements, in order: (where, heading) — the stand's reversal, then the floor's.
 PLACEMENTS = tuple(("stand", h) for h in pl.HEADINGS) + tuple(("floor", h) for h in pl.HEADINGS)
+#: With the warm step (:func:`calibrate_on_twin`'s ``warm_step_s``): the stand's reversal once
+#: more after it. Drawn after :data:`PLACEMENTS`, so those placings stay as they were.
+WARM_PLACEMENTS = PLACEMENTS + tuple(("stand", h) for h in pl.HEADINGS)
 #: Tag of the calibration's stream of hand placements (ASCII "hand"): its own, so the floor's
 #: slope direction and every other draw stay as they were.
 HANDLING_STREAM = 0x68616E64
@@ -78,8 +81,9 @@ class Placement:
     reseat: np.ndarray
 
 
-def draw_placements(seed: int, spec) -> tuple:
-    """The calibration's :class:`Placement` s, in :data:`PLACEMENTS` order, for run seed
+def draw_placements(seed: int, spec, placements=PLACEMENTS) -> tuple:
+    """The calibration's :class:`Placement` s, in ``placements`` order (:data:`PLACEMENTS`,
+    or :data:`WARM_PLACEMENTS` with the warm step), for run seed
     ``seed`` and the build family ``spec`` (:class:`~hexopt.sim.as_built.AsBuiltSpec`; None:
     the robot as drawn, no handling errors): per placement, in this order, the hand turn
     uniform in ±``hand_turn_deg``, the spot uniform in the disc of ``hand_spot_mm`` (radius
@@ -92,7 +96,7 @@ def draw_placements(seed: int, spec) -> tuple:
     reseat_max = 0.0 if spec is None else spec.plate_reseat_deg
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xCA1, HANDLING_STREAM]))
     out = []
-    for where, heading in PLACEMENTS:
+    for where, heading in placements:
         turn = float(rng.uniform(-turn_max, turn_max))
         r, phi = spot_max * math.sqrt(rng.uniform()), rng.uniform(-math.pi, math.pi)
         out.append(Placement(where, heading, turn, (r * math.cos(phi), r * math.sin(phi)),
@@ -147,16 +151,27 @@ def stance_feet(model) -> np.ndarray:
     return feet(model, *model.stance())
 
 
+def level_tempco_deg_per_c(model, build, temperature_c: float, step_c: float = 0.5) -> list:
+    """The true level reference's temperature coefficient of ``build`` at ``temperature_c``
+    (°C), [roll, pitch] °/°C: the central difference over ±``step_c`` of what its IMU reads on
+    a level body (:meth:`hexopt.sim.as_built.AsBuilt.level_reading`; with the validation
+    family's quadratic term, the slope there)."""
+    hi = build.level_reading(model, temperature_c + step_c)
+    lo = build.level_reading(model, temperature_c - step_c)
+    return [math.degrees(h - low) / (2 * step_c) for h, low in zip(hi, lo)]
+
+
 def _truth(model, build, recording) -> dict:
     """The twin's ground truth for the report: the robot as built's (its level reference at the
     recording's temperature, the fitted joints' gains and offsets, each board's clock), or
     the robot as drawn's (no errors at all) for ``build`` None."""
     if build is not None:
         truth = build.truth(model, temperature_c=recording.temperature_c)
+        truth["imu_level_tempco_deg_per_C"] = level_tempco_deg_per_c(model, build, recording.temperature_c)
         if build.board_clock_error.size:  # each PCA9685 board's oscillator / the model's
             truth["clock_factor"] = [1.0 + float(e) for e in build.board_clock_error]
         return truth
-    truth = {"imu_level_offset_deg": [0.0, 0.0]}
+    truth = {"imu_level_offset_deg": [0.0, 0.0], "imu_level_tempco_deg_per_C": [0.0, 0.0]}
     from hexopt.calibration.estimate import fitted_joints
 
     for joint in fitted_joints(model):
@@ -181,7 +196,8 @@ class TwinCalibrationRun:
 
 
 def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool = False,
-                      device_number: int | None = None, build_family: str = "standard") -> TwinCalibrationRun:
+                      device_number: int | None = None, build_family: str = "standard",
+                      warm_step_s: float | None = None, powered_for_s: float | None = None) -> TwinCalibrationRun:
     """Run the calibration plan on the twin of ``model``.
 
     Parameters
@@ -196,6 +212,13 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
         The family the robot is drawn from (:data:`hexopt.sim.as_built.FAMILIES`).
     device_number : int, optional
         Talk to the twin's Maestro (factory device number 12) in the Pololu protocol.
+    warm_step_s : float, optional
+        The warm step (:meth:`hexopt.calibration.procedure.Calibrator.run`): after the floor's
+        poses the IMU stays powered this long (s; the die warms on, nothing else happens), then
+        the stand's reversal is placed and measured again (:data:`WARM_PLACEMENTS`).
+    powered_for_s : float, optional
+        The IMU's time since power-on at the first placement, s, instead of the drawn one
+        (0: a calibration started straight after power-on, the whole warm-up ahead of it).
 
     A ``[controller] kind = "pca9685"`` model's boards start cold at each placement: the
     driver commands the stance first (:func:`hexopt.sim.session.servo_driver`), and the
@@ -214,10 +237,15 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
     floor_yaw = float(np.random.default_rng([seed, 0xCA1]).uniform(-math.pi, math.pi))
     recording, sim_time, self_test, serial_number = Recording(), 0.0, None, None
     conditions = None if build is None else draw_run_conditions(build.spec, conditions_rng(seed, "calibration"))
+    if conditions is not None and powered_for_s is not None:
+        conditions = RunConditions(ambient_c=conditions.ambient_c, powered_for_s=float(powered_for_s))
     spec = None if build is None else build.spec
     bumps = calibration_floor(seed, spec)
-    for k, placement in enumerate(draw_placements(seed, spec)):
+    for k, placement in enumerate(draw_placements(seed, spec, WARM_PLACEMENTS if warm_step_s else PLACEMENTS)):
         place, heading = placement.where, placement.heading
+        if k == len(PLACEMENTS) and conditions is not None:  # the warm step: powered, the die warming
+            conditions = RunConditions(ambient_c=conditions.ambient_c,
+                                       powered_for_s=conditions.powered_for_s + warm_step_s)
         with placement_twin(model, build, placement, floor_yaw, seed + 1000 * k, stand, bumps) as twin:
             if conditions is not None:  # the same IMU, still powered: its temperature runs on
                 twin.conditions = conditions

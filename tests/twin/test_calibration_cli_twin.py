@@ -33,8 +33,10 @@ def test_calibrating_the_robot_as_drawn_finds_no_errors(tmp_path):
     report = json.loads(rep.read_text())
     assert set(report) >= {"model_sha256", "estimate", "uncertainty", "truth"}
     for block in ("estimate", "uncertainty", "truth"):
-        assert set(report[block]) == {"imu_level_offset_deg", "knee_gain", "knee_offset_deg"}
+        assert set(report[block]) == {"imu_level_offset_deg", "imu_level_tempco_deg_per_C", "knee_gain",
+                                      "knee_offset_deg"}
     assert report["truth"]["imu_level_offset_deg"] == [0.0, 0.0]
+    assert report["truth"]["imu_level_tempco_deg_per_C"] == [0.0, 0.0]
     assert max(abs(math.degrees(v)) for v in cal.imu_level) < 0.03  # the stand: noise only (0.01 1 sigma)
     assert max(abs(g - 1) for g in cal.knee_gain.values()) < 0.02
     assert report["sim_time_s"] < 120
