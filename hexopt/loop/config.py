@@ -101,6 +101,8 @@ class LevelSummary(RunSummary):
         How far the IMU's level reference may have drifted from the calibration's, per axis, at
         the die temperature of this run's gyro calibration (0.5 mg/°C, datasheet §6.2): the
         true tilt may exceed what the IMU reports by up to this; None without a calibration.
+        With the calibration's temperature coefficient: what its 1σ and the curvature leave
+        after the correction (:meth:`hexopt.calibration.file.Calibration.reference_drift_bound`).
     ground_inclination_deg, ground_yaw_deg : float or None
         The slope under the feet at the end (:func:`hexopt.levelling.ground.estimate_ground`,
         from the last measured gravity-up and the pose held); the yaw (heading from uphill,

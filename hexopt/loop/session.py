@@ -208,10 +208,14 @@ class Session:
         """Wait until still, measure the gyro bias (:meth:`Meter.measure_gyro_bias`), start the
         gyro carry, and log it with the calibration's temperature warning."""
         bias, temp = self.meter.measure_gyro_bias()
+        shift = self.correct_for_temperature(temp)
         if self.config.gyro_carry:
-            offset = {} if self.calibration is None else {"offset_rad": math.hypot(*self.calibration.imu_level)}
+            offset = {} if self.calibration is None else {"offset_rad": math.hypot(*self.calibration.level_at(temp))}
             self.meter.start_carry(bias.stderr_rad_s, temp, offset)
         detail = " ".join(f"{math.degrees(b):.4f}" for b in self.meter.gyro_bias) + f" deg/s; IMU at {temp:.1f} C"
+        if shift is not None:
+            detail += (f"; level reference corrected by {math.degrees(shift[0]):+.4f} {math.degrees(shift[1]):+.4f} "
+                       f"deg for {temp - self.calibration.temperature_c:+.1f} C")
         if self.calibration is not None:
             self.summary.imu_reference_drift_bound_deg = math.degrees(self.calibration.reference_drift_bound(temp))
             note = self.calibration.temperature_note(temp, self.config.tolerance)
@@ -219,6 +223,21 @@ class Session:
                 self.summary.calibration_notes.append(note)
                 detail += f"; warning: {note}"
         self.recorder.event("gyro_bias", detail)
+
+    def correct_for_temperature(self, temp: float) -> tuple[float, float] | None:
+        """With a calibration that has the level reference's temperature coefficient: the
+        accelerometer correction (and the magnitude check's view of the raw reading) from the
+        level reference at die temperature ``temp`` (°C, the gyro-bias window's:
+        :meth:`Calibration.level_at`). Returns the change of the level reference (paper roll,
+        pitch, rad), None without the coefficient (nothing changes)."""
+        cal = self.calibration
+        if cal is None or cal.imu_level_tempco is None or not math.isfinite(temp):
+            return None
+        self.meter.correction = cal.imu_correction(self.model, temp)
+        if self.meter.accel_scale is not None:
+            self.meter.accel_scale = accel_scale_check(cal, self.model, temp)
+        at = cal.level_at(temp)
+        return at[0] - cal.imu_level[0], at[1] - cal.imu_level[1]
 
     # -- the run -----------------------------------------------------------------------------
 
@@ -291,11 +310,11 @@ def i2c_retries(*devices) -> dict:
     return out
 
 
-def accel_scale_check(calibration, model):
+def accel_scale_check(calibration, model, temperature_c: float | None = None):
     """The calibrated run's tighter accelerometer magnitude check
     (:class:`hexopt.imu.plausibility.AccelScale`: the readings it sees are corrected by
-    :meth:`Calibration.imu_correction`), or None when the file carries no ``accel_scale``
-    (the datasheet's worst case then applies)."""
+    :meth:`Calibration.imu_correction` at die temperature ``temperature_c``, °C), or None
+    when the file carries no ``accel_scale`` (the datasheet's worst case then applies)."""
     if calibration.accel_scale is None:
         return None
     from hexopt.calibration.file import level_up_imu
@@ -303,5 +322,5 @@ def accel_scale_check(calibration, model):
 
     scale, sigma, tilt_rad = calibration.accel_scale
     return AccelScale(scale=scale, sigma=sigma, tilt_rad=tilt_rad, temperature_c=calibration.temperature_c,
-                      raw_from_corrected=np.linalg.inv(calibration.imu_correction(model)),
-                      level_up_imu=level_up_imu(calibration.imu_level))
+                      raw_from_corrected=np.linalg.inv(calibration.imu_correction(model, temperature_c)),
+                      level_up_imu=level_up_imu(calibration.level_at(temperature_c)))
