@@ -35,6 +35,10 @@ def add_calibrate_parser(sub) -> None:
     p.add_argument("--seed", type=int_in(0), default=0, help="twin: sensor noise and floor seed")
     p.add_argument("-o", "--output", required=True, metavar="TOML", help="calibration file to write")
     p.add_argument("--json", metavar="FILE", help="write the report (estimate, 1 sigma, truth on the twin)")
+    p.add_argument("--warm-step", type=float, default=None, metavar="MIN",
+                   help="after the floor's poses wait MIN minutes powered, then measure on the stand at both "
+                        "headings again: the level reference's temperature coefficient from the IMU's warm-up "
+                        "(start straight after power-on)")
     p.set_defaults(func=run_calibrate)
 
 
@@ -82,6 +86,11 @@ def _fit_and_write(model, recording, args, *, truth=None, extra=None, imu_self_t
         print(f"PCA9685 board {b} (0x{model.controller.addresses[b]:02X}): clock factor {k:.4f} +- {sk:.4f} "
               f"({k * model.controller.oscillator_hz / 1e6:.3f} MHz against the model's "
               f"{model.controller.oscillator_hz / 1e6:g} MHz)")
+    if cal.imu_level_tempco is not None:
+        print(f"IMU level reference's temperature coefficient: roll {deg(cal.imu_level_tempco[0]):+.4f} pitch "
+              f"{deg(cal.imu_level_tempco[1]):+.4f} deg/C (1 sigma {deg(cal.imu_level_tempco_sigma[0]):.4f} / "
+              f"{deg(cal.imu_level_tempco_sigma[1]):.4f}; the datasheet's drift, 0.029, where the measurements "
+              f"span too little temperature)")
     for combo in cal.unobserved:
         print(f"not observed by these measurements (left at its prior): {combo}")
     print(f"fit: {len(recording.measurements)} poses, rms residual {est.rms_residual:.2f} sigma, "
@@ -91,6 +100,17 @@ def _fit_and_write(model, recording, args, *, truth=None, extra=None, imu_self_t
             json.dump(report(cal, truth=truth, extra=extra), f, indent=1)
         print(f"wrote {args.json}")
     return EXIT_OK
+
+
+def _warm_step_s(args) -> float | None:
+    """``--warm-step`` in s (None without it); a negative one is refused."""
+    from hexopt.errors import HexoptError
+
+    if args.warm_step is None:
+        return None
+    if not (args.warm_step >= 0 and math.isfinite(args.warm_step)):
+        raise HexoptError(f"--warm-step {args.warm_step:g}: expected minutes, 0 or more")
+    return 60.0 * args.warm_step
 
 
 def _prompt(message: str) -> None:
@@ -121,7 +141,8 @@ def run_calibrate(args) -> int:
         from hexopt.sim.calibrate import calibrate_on_twin
 
         run = calibrate_on_twin(model, seed=args.seed, build_seed=args.build_seed, ideal=args.ideal,
-                                device_number=args.device_number, build_family=args.build_family)
+                                device_number=args.device_number, build_family=args.build_family,
+                                warm_step_s=_warm_step_s(args))
         family = "" if args.build_family == "standard" else f", {args.build_family} family"
         print(f"calibrated the twin (build seed {args.build_seed}{family}{', ideal' if args.ideal else ''}) "
               f"in {run.sim_time_s:.1f} s of simulated time")
@@ -158,5 +179,8 @@ def run_calibrate(args) -> int:
                 _prompt(f"Turn the robot by {math.degrees(heading):.0f} deg about the vertical, on "
                         f"the same spot (mark where its feet stand before turning).")
 
-        recording = cal.run(turn)
+        if args.warm_step:
+            print(f"warm step: after the floor's poses the robot stands powered for {args.warm_step:g} min, "
+                  f"then goes on the stand once more", file=sys.stderr)
+        recording = cal.run(turn, warm_step_s=_warm_step_s(args))
     return _fit_and_write(model, recording, args, imu_self_test=self_test, maestro_serial_number=serial_number)
