@@ -39,6 +39,10 @@ def add_calibrate_parser(sub) -> None:
                    help="after the floor's poses wait MIN minutes powered, then measure on the stand at both "
                         "headings again: the level reference's temperature coefficient from the IMU's warm-up "
                         "(start straight after power-on)")
+    p.add_argument("--deadbands", action="store_true",
+                   help="measure each knee's (3-DOF: femur's) dead band by stepping its pulse at the first "
+                        "floor heading, about 30 s a servo (not on PCA9685 boards: a count is as wide as a "
+                        "band); the runner then plans with the measured band (docs/calibration.md)")
     p.set_defaults(func=run_calibrate)
 
 
@@ -68,7 +72,7 @@ def _fit_and_write(model, recording, args, *, truth=None, extra=None, imu_self_t
     check_fit(model, est)
     cal = calibration_from(model, est, temperature_c=recording.temperature_c, method=method_of(model),
                            magnitudes=recording.magnitudes, imu_self_test=imu_self_test,
-                           maestro_serial_number=maestro_serial_number)
+                           maestro_serial_number=maestro_serial_number, deadbands=recording.deadbands)
     cal.write(args.output)
     from hexopt.cli.robot import is_pca9685
 
@@ -82,6 +86,8 @@ def _fit_and_write(model, recording, args, *, truth=None, extra=None, imu_self_t
     for key, c in cal.joints.items():
         print(f"{key}: gain {c.gain:.4f} +- {c.gain_sigma:.4f}, offset "
               f"{deg(c.offset):+.3f} +- {deg(c.offset_sigma):.3f} deg")
+    for key, (band, sigma) in (cal.deadbands or {}).items():
+        print(f"{key}: dead band {band:.2f} +- {sigma:.2f} us")
     for b, (k, sk) in enumerate(zip(cal.clock_factor or (), cal.clock_factor_sigma or ())):
         print(f"PCA9685 board {b} (0x{model.controller.addresses[b]:02X}): clock factor {k:.4f} +- {sk:.4f} "
               f"({k * model.controller.oscillator_hz / 1e6:.3f} MHz against the model's "
@@ -100,6 +106,18 @@ def _fit_and_write(model, recording, args, *, truth=None, extra=None, imu_self_t
             json.dump(report(cal, truth=truth, extra=extra), f, indent=1)
         print(f"wrote {args.json}")
     return EXIT_OK
+
+
+def _deadbands(args, model) -> bool:
+    """``--deadbands``; on PCA9685 boards it is one ``error:`` line (a count, 4.9 µs at 50 Hz, is
+    as wide as a band: nothing to step by)."""
+    from hexopt.cli.robot import is_pca9685
+    from hexopt.errors import HexoptError
+
+    if args.deadbands and is_pca9685(model):
+        raise HexoptError("--deadbands: the servos' dead bands cannot be measured on PCA9685 boards (one "
+                          "count is as wide as a band); the model's deadband_us stays")
+    return bool(args.deadbands)
 
 
 def _warm_step_s(args) -> float | None:
@@ -142,7 +160,7 @@ def run_calibrate(args) -> int:
 
         run = calibrate_on_twin(model, seed=args.seed, build_seed=args.build_seed, ideal=args.ideal,
                                 device_number=args.device_number, build_family=args.build_family,
-                                warm_step_s=_warm_step_s(args))
+                                warm_step_s=_warm_step_s(args), deadbands=_deadbands(args, model))
         family = "" if args.build_family == "standard" else f", {args.build_family} family"
         print(f"calibrated the twin (build seed {args.build_seed}{family}{', ideal' if args.ideal else ''}) "
               f"in {run.sim_time_s:.1f} s of simulated time")
@@ -160,7 +178,8 @@ def run_calibrate(args) -> int:
     with open_robot(args, model=model) as robot:  # PCA9685 boards: opened at rest
         self_test = robot.imu.read_self_test()  # the IMU's fingerprint: [identity]
         serial_number = usb_serial_number(robot.maestro)  # the Maestro's, on a USB port
-        cal = Calibrator(model, robot.imu, robot.maestro, ServoMap(model), now=clock.now, sleep=clock.sleep)
+        cal = Calibrator(model, robot.imu, robot.maestro, ServoMap(model), now=clock.now, sleep=clock.sleep,
+                         deadbands=_deadbands(args, model))
         _prompt("Power the robot and let the IMU warm up for a few minutes (the die temperature "
                 "is recorded). Keep clear of the legs.")
 

@@ -197,7 +197,8 @@ class TwinCalibrationRun:
 
 def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool = False,
                       device_number: int | None = None, build_family: str = "standard",
-                      warm_step_s: float | None = None, powered_for_s: float | None = None) -> TwinCalibrationRun:
+                      warm_step_s: float | None = None, powered_for_s: float | None = None,
+                      deadbands: bool = False) -> TwinCalibrationRun:
     """Run the calibration plan on the twin of ``model``.
 
     Parameters
@@ -219,6 +220,10 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
     powered_for_s : float, optional
         The IMU's time since power-on at the first placement, s, instead of the drawn one
         (0: a calibration started straight after power-on, the whole warm-up ahead of it).
+    deadbands : bool
+        Measure each knee's (femur's) dead band at the first floor heading
+        (:meth:`hexopt.calibration.procedure.Calibrator.run_deadbands`; ``hexopt calibrate
+        --deadbands``); the recording's ``deadbands``.
 
     A ``[controller] kind = "pca9685"`` model's boards start cold at each placement: the
     driver commands the stance first (:func:`hexopt.sim.session.servo_driver`), and the
@@ -261,7 +266,7 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
                 serial_number = serial_number or (read_serial() if callable(read_serial) else None)
                 t0 = twin.clock.now()
                 calibrator = Calibrator(model, imu, maestro, ServoMap(model), now=twin.clock.now,
-                                        sleep=twin.clock.sleep, recording=recording)
+                                        sleep=twin.clock.sleep, recording=recording, deadbands=deadbands)
                 (calibrator.run_stand if place == "stand" else calibrator.run_heading)(heading)
                 sim_time += twin.clock.now() - t0
             if twin.conditions is not None:

@@ -91,6 +91,8 @@ def test_expected_faults_are_one_line(args, match):
     (["level", "--sim", "--build-family", "validation", "--ground-motion", "tilt:0.2:1"],
      "the twin's turning ground is a flat slab"),
     (["twin-bench", "--build-family", "standard,bogus"], "--build-family: expected a comma list"),
+    (["calibrate", "--sim", "--model", "models/paper_hexapod_pca9685.toml", "--deadbands", "-o", "x.toml"],
+     "--deadbands: the servos' dead bands cannot be measured on PCA9685 boards"),
     (["twin-bench", "--scenario", "hold", "--build-family", "validation"], "turns the ground, a flat slab"),
     (["twin-bench", "--scenario", "ground", "--build-family", "standard,validation"],
      "one family for --scenario ground"),
