@@ -142,6 +142,24 @@ def _prompt(message: str) -> None:
                           "from a terminal (standard input is closed)") from None
 
 
+def _calibrate_twin(args, model) -> int:
+    """``hexopt calibrate --sim``: the procedure on the twin behind the real drivers, then the fit."""
+    require_simulator("hexopt calibrate --sim")
+    from hexopt.sim.calibrate import calibrate_on_twin
+
+    run = calibrate_on_twin(model, seed=args.seed, build_seed=args.build_seed, ideal=args.ideal,
+                            device_number=args.device_number, build_family=args.build_family,
+                            warm_step_s=_warm_step_s(args), deadbands=_deadbands(args, model))
+    family = "" if args.build_family == "standard" else f", {args.build_family} family"
+    print(f"calibrated the twin (build seed {args.build_seed}{family}{', ideal' if args.ideal else ''}) "
+          f"in {run.sim_time_s:.1f} s of simulated time")
+    return _fit_and_write(model, run.recording, args, truth=run.truth,
+                          extra={"sim_time_s": run.sim_time_s, "build_seed": args.build_seed,
+                                 "build_family": args.build_family,
+                                 "ideal": args.ideal}, imu_self_test=run.imu_self_test,
+                          maestro_serial_number=run.maestro_serial_number)
+
+
 def run_calibrate(args) -> int:
     from hexopt.robot.model import load_model
 
@@ -155,20 +173,7 @@ def run_calibrate(args) -> int:
     if note:
         print(f"note: {note}")
     if args.sim:
-        require_simulator("hexopt calibrate --sim")
-        from hexopt.sim.calibrate import calibrate_on_twin
-
-        run = calibrate_on_twin(model, seed=args.seed, build_seed=args.build_seed, ideal=args.ideal,
-                                device_number=args.device_number, build_family=args.build_family,
-                                warm_step_s=_warm_step_s(args), deadbands=_deadbands(args, model))
-        family = "" if args.build_family == "standard" else f", {args.build_family} family"
-        print(f"calibrated the twin (build seed {args.build_seed}{family}{', ideal' if args.ideal else ''}) "
-              f"in {run.sim_time_s:.1f} s of simulated time")
-        return _fit_and_write(model, run.recording, args, truth=run.truth,
-                              extra={"sim_time_s": run.sim_time_s, "build_seed": args.build_seed,
-                                     "build_family": args.build_family,
-                                     "ideal": args.ideal}, imu_self_test=run.imu_self_test,
-                              maestro_serial_number=run.maestro_serial_number)
+        return _calibrate_twin(args, model)
     from hexopt.calibration.procedure import Calibrator
     from hexopt.cli.robot import open_robot
     from hexopt.clock import RealClock
