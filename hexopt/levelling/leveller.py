@@ -138,6 +138,13 @@ class Leveller(BandRules):
                  max_iterations: int = 5, solve: Solve | None = None, band: Band | None = None):
         super().__init__(model, band=band, tolerance=tolerance, max_iterations=max_iterations,
                          solve=solve or _default_solve)
+        #: The NLP failed and the closed form's most level pose was commanded to solve again
+        #: from there (:meth:`step`): a second such failure gives up.
+        self.retried_after_failure = False
+
+    def reset(self) -> None:
+        super().reset()
+        self.retried_after_failure = False
 
     def step(self, up, knees, hips) -> Decision:
         """The next action for gravity-up ``up`` (body frame) and the current joint angles.
@@ -152,16 +159,27 @@ class Leveller(BandRules):
             return Decision(action, None, None, roll, pitch, self.iterations, None, reason)
         band = self.band.describe()
         knees, hips = np.asarray(knees, float), np.asarray(hips, float)
+        failed = None
         try:
             result = self.solve(self.model, knees, hips, up)
         except SolverError as exc:
-            # The NLP can stall far beyond the envelope on exactly symmetric poses; the closed
-            # form's best pose along the geodesic is feasible and (NumPy only) always there.
+            # The NLP can stall far beyond the envelope on exactly symmetric poses, and near its
+            # edge with several knees at their limits; the closed form's best pose along the
+            # geodesic is feasible and (NumPy only) always there, but only as level as its path.
             result = solve_levelling_closed_form(self.model, knees, hips, up)
             if result.reachable:
                 raise  # a solver failure on a reachable target is a real fault
+            failed = exc
             result = replace(result, status=f"{result.status} (the NLP failed: {exc})")
         self.iterations += 1
+        if failed is not None and not self.retried_after_failure and self.iterations < self.max_iterations:
+            # Its verdict is the closed form's, not the NLP's: go to its pose and solve again
+            # from there before calling the slope beyond reach.
+            self.retried_after_failure = True
+            return Decision(COMMAND, result.knees, result.hips, roll, pitch, self.iterations, result,
+                            f"iteration {self.iterations}: {where}; the NLP failed ({failed}): the closed "
+                            f"form's most level pose (it leaves {math.degrees(result.residual_tilt):.3f} deg), "
+                            f"to solve again from there")
         if not result.reachable and result.residual_tilt <= self.band.tolerance:
             # at the envelope's edge: the most level pose is predicted inside the band, so it is
             # a command like any other, and the next measurement judges it

@@ -126,16 +126,27 @@ def test_bad_settings(model, kwargs):
         Leveller(model, **kwargs)
 
 
-def test_solver_failure_beyond_reach_falls_back_to_the_closed_form(model):
+def test_solver_failure_beyond_reach_commands_the_closed_form_then_gives_up(model):
+    """The NLP fails where the closed form finds the slope beyond reach: its most level pose is
+    commanded once to solve again from there; failing again, the leveller gives up there."""
     def failing(*_):
         raise hexopt.SolverError("stalled")
 
     plant = ToyPlant(model, math.radians(14.0), math.radians(45.0))
-    d = Leveller(model, solve=failing).step(plant.measure(), plant.knees, plant.hips)
+    lev = Leveller(model, solve=failing)
+    ref = hexopt.solve_levelling_closed_form(model, plant.knees, plant.hips, plant.measure())
+    d = lev.step(plant.measure(), plant.knees, plant.hips)
+    assert d.action == COMMAND and "the NLP failed (stalled)" in d.reason and "to solve again" in d.reason
+    np.testing.assert_allclose(d.knees, ref.knees)
+    plant.apply(d.knees, d.hips)
+    d = lev.step(plant.measure(), plant.knees, plant.hips)
     assert d.action == GIVE_UP and d.knees is not None
     assert "the NLP failed: stalled" in d.result.status
-    ref = hexopt.solve_levelling_closed_form(model, plant.knees, plant.hips, plant.measure())
-    np.testing.assert_allclose(d.knees, ref.knees)
+    lev.reset()  # a new run may retry again
+    assert lev.step(ToyPlant(model, math.radians(14.0), 0.5).measure(), *model.stance()).action == COMMAND
+    # with no command left after this one there is nothing to solve again from: it gives up
+    last = Leveller(model, solve=failing, max_iterations=1).step(plant.measure(), plant.knees, plant.hips)
+    assert last.action == GIVE_UP
 
 
 def test_solver_failure_on_a_reachable_target_is_a_fault(model):
