@@ -31,9 +31,9 @@ targets (:mod:`hexopt.bench.twin_scenarios`).
 
 JSON: ``slope_deg, method, yaws_deg, build_seeds, build_families, bands`` (the as-built robot's
 statistics per band — ``success_rate``, ``one_iteration_rate``, ``beyond_reach`` (give-ups whose
-solve found the slope beyond reach: correct where the placement is beyond that robot's true
-envelope, which is not judged), iterations, times, true tilts (median, ``_p95``, max) — each
-with its ``runs``) and ``robots`` (``{"as built": {"build_seeds",
+solve found the slope beyond reach) and ``beyond_true_reach`` (those of them the oracle
+:func:`beyond_true_reach` confirms from the twin's truth: correct give-ups; the rest are
+failures), iterations, times, true tilts (median, ``_p95``, max) — each with its ``runs``) and ``robots`` (``{"as built": {"build_seeds",
 "bands"}, "as drawn": {"bands"}}``). With ``--fault`` also ``faults`` (the names), each
 band's and each robot's ``counts`` (:func:`count_outcomes`) and in each run ``message``,
 ``fault_source``, ``probes`` (knee or femur probes logged), ``unprobed`` (the knees or
@@ -53,6 +53,7 @@ import numpy as np
 
 from hexopt.bench.twin_job import (AS_BUILT, AS_DRAWN, CALIBRATED, STANDARD, TwinJob, calibrate_builds,
                                    with_calibration_text)
+from hexopt.robot.leg_kinds import ROD_LINKAGE_2DOF
 from hexopt.sweep import Executor, add_sweep_arguments, sweep_options
 
 BANDS_DEG = (0.3, 0.035)
@@ -164,6 +165,8 @@ def _one_run(job: TwinJob) -> dict:
            "time_to_band_s": s.time_to_band_s, "true_tilt_deg": run.true_tilt_deg,
            "max_foot_slip_mm": s.max_foot_slip_mm, "solve_ms_median": s.solve_ms_median,
            "wall_s": run.wall_s, "beyond_reach": beyond_reach(s.outcome, s.message)}
+    if row["beyond_reach"] and job.build_seed is not None and model.leg_kind == ROD_LINKAGE_2DOF:
+        row["beyond_true_reach"] = beyond_true_reach(model, job, run)
     if job.faults:
         row.update({"message": s.message, "fault_source": fault_source(s.outcome, s.message),
                     "probes": events.probes, "unprobed": events.unprobed,
@@ -239,6 +242,29 @@ def beyond_reach(outcome: str, message: str | None) -> bool:
     return outcome == "gave_up" and (message or "").startswith("slope beyond reach")
 
 
+def beyond_true_reach(model, job: TwinJob, run) -> bool:
+    """The oracle of a give-up beyond reach on a rod-linkage robot as built: whether the slope is
+    beyond that robot's reach as the model's rigid NLP (IPOPT) sees its true state at the run's
+    start — each knee at the true angle its stance pulse gives (:func:`hexopt.sim.servo_model.actual_angle`
+    of the robot's offsets and gains), the hips at the stance, the true gravity-up (the twin's
+    first truth row) — against the model's knee limits, which are true angles. What it leaves
+    out: the knees' sag, the links' tolerances, the floor's unevenness."""
+    from hexopt.levelling.attitude import up_from_paper_roll_pitch
+    from hexopt.levelling.nlp import solve_nlp
+    from hexopt.sim.as_built import draw, family_spec
+    from hexopt.sim.servo_model import actual_angle
+
+    robot = draw(model, int(job.build_seed), family_spec(job.build_family))
+    knees, hips = model.stance()
+    true_knees = np.array([actual_angle(k, leg.servo("knee").neutral_angle, robot.servo_offset[2 * i + 1],
+                                        robot.servo_gain[2 * i + 1]) for i, (k, leg) in enumerate(zip(knees, model.legs))])
+    lo, hi = model.limits_array("knee")
+    up = model.imu_rotation @ up_from_paper_roll_pitch(math.radians(run.truth.roll_deg[0]),
+                                                       math.radians(run.truth.pitch_deg[0]))
+    result = solve_nlp(model, np.clip(true_knees, lo, hi), hips, up, method="ipopt")
+    return not result.reachable and result.residual_tilt > math.radians(job.band_deg)
+
+
 def _stats(rows: list[dict]) -> dict:
     ok = [r for r in rows if r["success"]]
 
@@ -261,6 +287,7 @@ def _stats(rows: list[dict]) -> dict:
         "success_rate": len(ok) / len(rows),
         "one_iteration_rate": sum(1 for r in ok if r["iterations"] is not None and r["iterations"] <= 1) / len(rows),
         "beyond_reach": sum(1 for r in rows if r.get("beyond_reach")),
+        "beyond_true_reach": sum(1 for r in rows if r.get("beyond_true_reach")),
         "true_tilt_deg_p95": float(np.percentile(tilts_ok, 95)) if tilts_ok else None,
         "iterations_median": med("iterations"), "iterations_max": mx("iterations"),
         "time_to_band_s_median": med("time_to_band_s"), "time_to_band_s_max": mx("time_to_band_s"),
@@ -394,7 +421,7 @@ def format_table(result: dict) -> str:
     families = ", ".join(result.get("build_families", [STANDARD]))
     lines = [f"twin benchmark: {len(result['yaws_deg'])} random yaws on a {result['slope_deg']:g} deg slope, "
              f"solver {result['method']}, as built: build seeds {','.join(map(str, seeds))} ({families} family)",
-             f"{'robot':>9} {'band':>8} {'success':>8} {'1 iter':>7} {'beyond':>6} {'iter med/max':>13} "
+             f"{'robot':>9} {'band':>8} {'success':>8} {'1 iter':>7} {'beyond (true)':>13} {'iter med/max':>13} "
              f"{'t_band s med/max':>17} {'true tilt deg med/p95/max':>26} {'(all runs)':>12} {'slip mm med/max':>16} "
              f"{'wall s med/max':>15}"]
     robots = result.get("robots") or {AS_BUILT: {"bands": result["bands"]}}
@@ -411,7 +438,7 @@ def format_table(result: dict) -> str:
                             for k in ("true_tilt_deg_median", "true_tilt_deg_p95", "true_tilt_deg_max"))
             one = "-" if b.get("one_iteration_rate") is None else f"{b['one_iteration_rate']:.0%}"
             lines.append(f"{robot:>{width}} {'+-' + band:>8} {b['success_rate']:>8.0%} {one:>7} "
-                         f"{b.get('beyond_reach', 0):>6} "
+                         f"{str(b.get('beyond_reach', 0)) + ' (' + str(b.get('beyond_true_reach', 0)) + ')':>13} "
                          f"{pair('iterations_median', 'iterations_max', '{:g}'):>13} "
                          f"{pair('time_to_band_s_median', 'time_to_band_s_max'):>17} "
                          f"{tilt:>26} "

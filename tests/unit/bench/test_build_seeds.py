@@ -107,3 +107,22 @@ def test_the_cli_knows_every_family():
     from hexopt.sim.as_built import FAMILIES
 
     assert BUILD_FAMILIES == tuple(FAMILIES)
+
+
+@pytest.mark.parametrize("slope_deg,beyond", [(5.0, False), (12.0, True)])
+def test_the_oracle_judges_a_give_up_from_the_robots_true_start(slope_deg, beyond):
+    """``beyond_true_reach``: the model's NLP from the robot's true stance knees and the twin's
+    first true attitude: a 5 deg slope at yaw 45 deg is within reach, 12 deg is not (the
+    envelope is about 8 deg there)."""
+    import math
+    from types import SimpleNamespace
+
+    from hexopt.robot import tilt
+    from hexopt.robot.model import load_model
+
+    model = load_model("models/paper_hexapod.toml")
+    up = tilt.up_on_slope(math.radians(slope_deg), math.radians(45.0))
+    roll, pitch = tilt.paper_roll_pitch(model.imu_rotation.T @ up)
+    run = SimpleNamespace(truth=SimpleNamespace(roll_deg=[math.degrees(roll)], pitch_deg=[math.degrees(pitch)]))
+    job = TwinJob("models/paper_hexapod.toml", slope_deg, math.radians(45.0), build_seed=3, band_deg=0.3)
+    assert tb.beyond_true_reach(model, job, run) is beyond
