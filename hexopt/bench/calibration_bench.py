@@ -45,13 +45,14 @@ def calibration_task(task) -> dict:
     from hexopt.robot.model import load_model
 
     model_path, build_seed, family = task
-    fit = fit_on_twin(load_model(model_path), int(build_seed), family)
+    model = load_model(model_path)
+    fit = fit_on_twin(model, int(build_seed), family)
     row = {"build_seed": int(build_seed), "build_family": family, "refused": fit.calibration is None,
            "message": fit.error, "rms_residual_sigma": fit.rms_residual,
            "sim_time_s": None if fit.run is None else fit.run.sim_time_s}
     if fit.calibration is not None:
         row.update(compare(report(fit.calibration, truth=fit.run.truth)))
-        row["observed"] = observed_errors(load_model(model_path), fit.estimate, row)
+        row["observed"] = observed_errors(model, fit.estimate, row)
     return row
 
 

@@ -205,7 +205,8 @@ def _calibration_fault(job: TwinJob, message: str) -> dict:
     """The row of a calibrated run that could not run because its robot's calibration failed:
     a fault (``outcome`` "fault", ``calibration_failed`` true)."""
     return {"yaw_deg": round(math.degrees(job.yaw), 3), "build_seed": job.build_seed,
-            "build_family": job.build_family, "seed": job.seed, "calibration": None, "success": False, "outcome": "fault", "iterations": None,
+            "build_family": job.build_family, "seed": job.seed, "calibration": None, "success": False,
+            "outcome": "fault", "iterations": None,
             "time_to_band_s": None, "true_tilt_deg": None, "max_foot_slip_mm": None,
             "solve_ms_median": None, "wall_s": None, "message": message, "calibration_failed": True}
 
@@ -238,7 +239,7 @@ def count_outcomes(rows: list[dict]) -> dict:
 def beyond_reach(outcome: str, message: str | None) -> bool:
     """Whether a run gave up because its solve found the slope beyond reach (not at the
     iteration or time limit): correct when the placement is beyond the robot's true envelope,
-    which the benchmark does not judge (it counts them, :func:`_stats`)."""
+    which :func:`beyond_true_reach` judges (:func:`_stats` counts both)."""
     return outcome == "gave_up" and (message or "").startswith("slope beyond reach")
 
 
@@ -256,8 +257,8 @@ def beyond_true_reach(model, job: TwinJob, run) -> bool:
 
     robot = draw(model, int(job.build_seed), family_spec(job.build_family))
     knees, hips = model.stance()
-    true_knees = np.array([actual_angle(k, leg.servo("knee").neutral_angle, robot.servo_offset[2 * i + 1],
-                                        robot.servo_gain[2 * i + 1]) for i, (k, leg) in enumerate(zip(knees, model.legs))])
+    true_knees = np.array([actual_angle(k, leg.servo("knee").neutral_angle, math.radians(robot.knee_offset_deg[leg.name]),
+                                        robot.knee_gain[leg.name]) for k, leg in zip(knees, model.legs)])
     lo, hi = model.limits_array("knee")
     up = model.imu_rotation @ up_from_paper_roll_pitch(math.radians(run.truth.roll_deg[0]),
                                                        math.radians(run.truth.pitch_deg[0]))

@@ -311,14 +311,7 @@ class Calibrator:
     def run_heading(self, heading: float) -> None:
         """Measure every planned pose at ``heading`` (rad; the robot already turned there)."""
         self._configure_servos()
-        deadline = self.now() + TIMEOUT_S
-        while True:
-            try:
-                bias = calibrate_gyro_bias(self.imu.read_samples(100), detector=self.detector).bias_rad_s
-                break
-            except NotStillError:
-                if self.now() > deadline:
-                    raise
+        bias = calibrate_gyro_bias(self.still_samples(100), detector=self.detector).bias_rad_s
         if self.measure_deadbands and heading == pl.HEADINGS[0] and not self.recording.deadbands:
             self.run_deadbands()
         for k, pose in enumerate(self.poses):
