@@ -125,9 +125,7 @@ def placement_twin(model, build, placement: Placement, floor_yaw: float, seed: i
     from hexopt.sim.stand import reseated
     from hexopt.sim.terrain import Plane, UnevenFloor
 
-    yaw = floor_yaw + placement.heading
-    if placement.turn != 0.0:
-        yaw += placement.turn
+    yaw = floor_yaw + placement.heading + placement.turn
     on_stand = placement.where == "stand"
     if on_stand and build is not None and build.spec.plate_reseat_deg > 0:
         build = reseated(build, placement.reseat)
