@@ -20,6 +20,8 @@ the kind.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from hexopt.loop.probe import GIVE_UP_BUDGET_S, SERIAL_GIVE_UP_BUDGET_S
@@ -70,6 +72,11 @@ class RodLinkageMoves:
     def has_pose(decision) -> bool:
         """Whether the decision carries a pose to command (a give-up beyond reach does)."""
         return decision.knees is not None
+
+    @staticmethod
+    def without_pose(decision, **changes):
+        """``decision`` with no pose to command (and ``changes``): a give-up that holds the last pose."""
+        return dataclasses.replace(decision, knees=None, hips=None, **changes)
 
     def snapshot(self):
         """The pose held, for :meth:`missing`: (knees, hips)."""
@@ -168,6 +175,10 @@ class SerialMoves(RodLinkageMoves):
     @staticmethod
     def has_pose(decision) -> bool:
         return decision.joints is not None
+
+    @staticmethod
+    def without_pose(decision, **changes):
+        return dataclasses.replace(decision, joints=None, **changes)
 
     def snapshot(self):
         return self.session.ledger.q.copy()

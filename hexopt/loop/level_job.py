@@ -4,7 +4,6 @@ command; until the band, the iteration limit or the envelope's edge — then, wi
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -116,10 +115,9 @@ class LevelJob:
         if decision.action != COMMAND or limit is None or session.now() - session.t_start < limit:
             return decision
         self.leveller.iterations = decision.iteration - 1  # the solve's command is not sent
-        no_pose = {f.name: None for f in dataclasses.fields(decision) if f.name in ("knees", "hips", "joints")}
         where = f"roll {math.degrees(decision.roll):+.3f} deg, pitch {math.degrees(decision.pitch):+.3f} deg"
-        return dataclasses.replace(
-            decision, action=GIVE_UP, result=None, **no_pose,
+        return self.moves.without_pose(
+            decision, action=GIVE_UP, result=None,
             iteration=decision.iteration - 1,
             reason=(f"time limit {limit:g} s reached after {decision.iteration - 1} commands, still outside "
                     f"the {self.leveller.band.describe()} band: {where}"))
