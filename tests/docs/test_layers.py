@@ -9,12 +9,11 @@ forbidden modules blocked)."""
 from __future__ import annotations
 
 import ast
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
+from blocked_imports import import_with_blocked as _import_with_blocked
 from conftest import ROOT
 
 #: The layers, bottom first: (layer, entries). An entry names a module or a package; a
@@ -189,25 +188,6 @@ ONBOARD = ["hexopt.compiled.runtime", "hexopt.solve", "hexopt.imu", "hexopt.serv
            "hexopt.levelling.serial_plan_table",
            "hexopt.walking.gait", "hexopt.walking.legs", "hexopt.walking.walker", "hexopt.cli.walk",
            "hexopt.walking.walk_shell", "hexopt.walking.serial_walker"]
-
-
-def _import_with_blocked(modules, blocked, then: str = ""):
-    code = (
-        "import sys\n"
-        f"BLOCKED = {blocked!r}\n"
-        "class Block:\n"
-        "    def find_spec(self, name, path=None, target=None):\n"
-        "        if any(name == b or name.startswith(b + '.') for b in BLOCKED):\n"
-        "            raise ImportError(f'{name} is blocked')\n"
-        "sys.meta_path.insert(0, Block())\n"
-        f"import importlib\nfor m in {modules!r}:\n    importlib.import_module(m)\n"
-        "import hexopt\n"
-        "m = hexopt.load_model('models/paper_hexapod.toml')\n"
-        "k, h = m.stance()\n"
-        "hexopt.solve_levelling_closed_form(m, k, h, [0.05, 0.02, 1.0])\n"
-        f"{then}"
-        "print('ok')\n")
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
 
 
 def test_core_imports_no_driver_simulator_or_plotting():

@@ -400,7 +400,7 @@ def test_cli_walk_help():
 
 def test_robot_path_of_walking_loads_no_simulator_plotting_or_casadi():
     """``hexopt walk --port`` runs on the robot's numpy/pyserial/smbus2 install."""
-    from test_layers import _import_with_blocked
+    from blocked_imports import import_with_blocked as _import_with_blocked
 
     modules = ["hexopt.walking.gait", "hexopt.walking.legs", "hexopt.walking.walker", "hexopt.cli.walk"]
     r = _import_with_blocked(modules, ["casadi", "mujoco", "matplotlib", "hexopt.sim", "hexopt.plotting",
