@@ -32,6 +32,8 @@ import statistics
 
 import numpy as np
 
+from hexopt.calibration.file import FIT_WARNING_SIGMA
+
 #: A figure "covered" by its stated uncertainty: |error| ≤ this many σ.
 COVER_SIGMA = 2.0
 
@@ -177,7 +179,8 @@ def summarise(rows: list) -> dict:
     ``level_error_deg_p95``, ``level_within_share`` (of the calibrated robots) and
     ``level_within_share_all`` (a refused robot counted as not covered), ``joints`` (per kind:
     :func:`_joint_summary`), ``clock_within_share``, ``rms_residual_sigma_median``, ``_max``,
-    ``sim_time_s_median``."""
+    ``warned`` (written fits above :data:`~hexopt.calibration.file.FIT_WARNING_SIGMA`: said to
+    describe the robot only approximately), ``sim_time_s_median``."""
     out = {}
     for family in dict.fromkeys(r["build_family"] for r in rows):
         fam = [r for r in rows if r["build_family"] == family]
@@ -198,6 +201,7 @@ def summarise(rows: list) -> dict:
             "rms_residual_sigma_median": _median(r["rms_residual_sigma"] for r in fam),
             "rms_residual_sigma_max": max((r["rms_residual_sigma"] for r in fam
                                            if r["rms_residual_sigma"] is not None), default=None),
+            "warned": sum(1 for r in ok if r["rms_residual_sigma"] > FIT_WARNING_SIGMA),
             "sim_time_s_median": _median(r["sim_time_s"] for r in fam)}
     return out
 
@@ -225,6 +229,9 @@ def format_table(model_name: str, summary: dict) -> str:
                          f"{_fmt(j.get('offset_within_share'), '.0%'):>11} {resid:>17}")
         if s["clock_within_share"] is not None:
             lines.append(f"{'':>10} clocks within {COVER_SIGMA:g} sigma: {s['clock_within_share']:.0%}")
+        if s["warned"]:
+            lines.append(f"{'':>10} {s['warned']} fit(s) written with the warning (residual above "
+                         f"{FIT_WARNING_SIGMA:g} sigma)")
         if s["refused_seeds"]:
             lines.append(f"{'':>10} refused: build seeds {', '.join(map(str, s['refused_seeds']))}")
     return "\n".join(lines)

@@ -118,7 +118,14 @@ _V1_KNEE_TABLES = ("knee_gain", "knee_gain_sigma", "knee_offset_deg", "knee_offs
 #: :class:`Calibration`'s per-leg knee arguments, in the order of :data:`_ENTRY_KEYS`.
 _KNEE_ARGUMENTS = ("knee_gain", "knee_gain_sigma", "knee_offset", "knee_offset_sigma")
 _TOP_KEYS = ("format_version", "model_sha256", "model_name", "date", "method", "temperature_C", "controller",
-             "imu", "identity", "joints", "deadband", "load", "unobserved")
+             "imu", "identity", "joints", "deadband", "load", "fit", "unobserved")
+#: A fit whose rms whitened residual exceeds this (σ) describes the robot only approximately:
+#: written (the refusal is :data:`hexopt.calibration.estimate.RESIDUAL_GATE`, 2σ), but said so
+#: by ``hexopt calibrate`` and by every run that uses it (:meth:`Calibration.fit_note`). A fit
+#: that describes the robot lands near 1 (the standard family as built: 0.8–1.3σ); the
+#: validation family, whose floor, hand turns and four-bars the model does not describe,
+#: reaches 1.7σ (docs/calibration.md).
+FIT_WARNING_SIGMA = 1.5
 _IMU_KEYS = ("level_roll_deg", "level_pitch_deg", "level_roll_sigma_deg", "level_pitch_sigma_deg",
              "tilt_sensitivity", "accel_scale", "accel_scale_sigma", "accel_scale_tilt_deg") + _TEMPCO_KEYS
 #: ``[imu]``'s optional accelerometer scale keys: (key, range in the file's units).
@@ -274,13 +281,16 @@ class Calibration:
     imu_level_tempco: tuple[float, float] | None = None
     #: Its 1σ, rad/°C (``[imu] level_roll_tempco_sigma_deg_per_C`` …).
     imu_level_tempco_sigma: tuple[float, float] | None = None
+    #: The fit's rms whitened residual, σ (``[fit] rms_residual_sigma``): about 1 when its model
+    #: describes the robot (:data:`FIT_WARNING_SIGMA`); None in files without it.
+    fit_rms_residual: float | None = None
 
     def __init__(self, model_sha256, model_name, date, method, temperature_c, imu_level,
                  imu_level_sigma, knee_gain=None, knee_gain_sigma=None, knee_offset=None,
                  knee_offset_sigma=None, unobserved=(), knee_compliance=None, com_xy=None,
                  imu_tilt_sensitivity=None, *, joints=None, accel_scale=None, imu_self_test=None,
                  maestro_serial_number=None, clock_factor=None, clock_factor_sigma=None, deadbands=None,
-                 imu_level_tempco=None, imu_level_tempco_sigma=None):
+                 imu_level_tempco=None, imu_level_tempco_sigma=None, fit_rms_residual=None):
         entries = _joint_entries(joints, (knee_gain, knee_gain_sigma, knee_offset, knee_offset_sigma))
         values = dict(model_sha256=model_sha256, model_name=model_name, date=date, method=method,
                       temperature_c=temperature_c, imu_level=imu_level, imu_level_sigma=imu_level_sigma,
@@ -290,7 +300,8 @@ class Calibration:
                       imu_self_test=None if imu_self_test is None else tuple(int(v) for v in imu_self_test),
                       maestro_serial_number=None if maestro_serial_number is None else str(maestro_serial_number),
                       **_clock_values(clock_factor, clock_factor_sigma), deadbands=_deadband_values(deadbands),
-                      **_tempco_values(imu_level_tempco, imu_level_tempco_sigma))
+                      **_tempco_values(imu_level_tempco, imu_level_tempco_sigma),
+                      fit_rms_residual=None if fit_rms_residual is None else float(fit_rms_residual))
         for k, v in values.items():
             object.__setattr__(self, k, v)
 
@@ -453,6 +464,18 @@ class Calibration:
                 f"{hexes(imu_self_test)} differs from the calibration's {hexes(self.imu_self_test)}: "
                 f"its corrections describe that robot, not this one (calibrate this robot: hexopt calibrate)")
 
+    def fit_note(self) -> str | None:
+        """The warning for a fit its model describes only approximately (its rms residual above
+        :data:`FIT_WARNING_SIGMA`): its stated 1σ understate its errors. None otherwise, or when
+        the file does not say."""
+        r = self.fit_rms_residual
+        if r is None or r <= FIT_WARNING_SIGMA:
+            return None
+        return (f"the calibration's fit left {r:.2f} sigma rms of residual (above {FIT_WARNING_SIGMA:g}): "
+                f"its model describes this robot only approximately, so its corrections may be off by "
+                f"more than their stated 1 sigma (check the model file against the robot and calibrate "
+                f"again: docs/calibration.md, \"When the fit does not describe the robot\")")
+
     def maestro_note(self, serial_number) -> str | None:
         """The warning when the Maestro on the run's port (its USB serial number) is not the
         one the calibration was made with; None when they match or either is unknown."""
@@ -490,6 +513,7 @@ class Calibration:
                *([] if self.knee_compliance is None or self.com_xy is None else [
                    "\n[load]\n", f"knee_compliance_rad_per_m = {self.knee_compliance:.6f}\n",
                    f"com_mm = [{1e3 * self.com_xy[0]:.4f}, {1e3 * self.com_xy[1]:.4f}]\n"]),
+               *_fit_table(self.fit_rms_residual),
                "\n[unobserved]\n",
                "combinations = [" + ", ".join(_string(c) for c in self.unobserved) + "]\n"]
         return "".join(out)
@@ -809,6 +833,30 @@ def _check_v2_keys(path, doc, imu) -> None:
         raise CalibrationFileError(f"{path}: imu.{unknown[0]}: unknown key (known: {', '.join(_IMU_KEYS)})")
 
 
+def _fit_table(rms) -> list[str]:
+    """``[fit]``: the fit's rms residual, with a comment when its model describes the robot only
+    approximately (:data:`FIT_WARNING_SIGMA`)."""
+    if rms is None:
+        return []
+    verdict = ("" if rms <= FIT_WARNING_SIGMA else
+               f"# above {FIT_WARNING_SIGMA:g} sigma: the model describes this robot only approximately; "
+               f"the 1 sigma figures above understate its errors\n")
+    return ["\n[fit]\n", verdict, f"rms_residual_sigma = {rms:.4f}\n"]
+
+
+def _fit(path, doc) -> dict:
+    """``[fit]`` (optional): the fit's rms residual, σ."""
+    t = doc.get("fit")
+    if t is None:
+        return {}
+    if not isinstance(t, dict) or set(t) != {"rms_residual_sigma"}:
+        raise CalibrationFileError(f"{path}: [fit] must be a table with rms_residual_sigma alone")
+    rms = _number(path, t, "rms_residual_sigma", "fit.")
+    if not 0.0 <= rms <= 100.0:
+        raise CalibrationFileError(f"{path}: fit.rms_residual_sigma = {rms} is outside [0, 100]")
+    return {"fit_rms_residual": rms}
+
+
 def _load(path, doc) -> dict:
     """``[load]`` (optional): the knee compliance and the centre of mass."""
     t = doc.get("load")
@@ -956,6 +1004,6 @@ def read(path, model, text: str | None = None) -> Calibration:
         joints=(_v1_joints if version == 1 else _v2_joints)(path, doc, model),
         unobserved=_unobserved(path, doc), imu_tilt_sensitivity=_tilt_sensitivity(path, imu),
         accel_scale=_accel_scale(path, imu), **_load(path, doc), **_identity(path, doc),
-        **_controller(path, doc, model), deadbands=_deadbands(path, doc, model))
+        **_controller(path, doc, model), deadbands=_deadbands(path, doc, model), **_fit(path, doc))
     cal.check_model(model, path)
     return cal

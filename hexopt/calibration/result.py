@@ -80,11 +80,14 @@ def calibration_from(model, est: Estimate, *, temperature_c: float, method: str,
         maestro_serial_number=maestro_serial_number,
         imu_level_sigma=(float(at_sigma[0]), float(at_sigma[1])), joints=joints, **tempco,
         unobserved=est.unobserved, imu_tilt_sensitivity=tuple(float(v) for v in th[lay.IMU_SCALE]),
-        deadbands=measured_deadbands(deadbands), **load, **fitted_clock(model, th, sg))
+        deadbands=measured_deadbands(deadbands), **load, **fitted_clock(model, th, sg),
+        fit_rms_residual=float(est.rms_residual))
 
 
 def report(cal: Calibration, *, truth: dict | None = None, extra: dict | None = None) -> dict:
-    """The ``--json`` report: ``model_sha256``, ``estimate``, ``uncertainty`` and (on the twin)
+    """The ``--json`` report: ``model_sha256``, ``estimate``, ``uncertainty``,
+    ``fit_rms_residual_sigma`` and ``fit_describes_robot`` (its rms residual within
+    :data:`~hexopt.calibration.file.FIT_WARNING_SIGMA`) and (on the twin)
     ``truth``, each with ``imu_level_offset_deg`` [roll, pitch] and, per calibrated joint kind,
     ``<joint>_gain`` and ``<joint>_offset_deg`` by leg (``knee_gain``, ``knee_offset_deg`` on a
     rod-linkage robot; ``femur_…`` and ``tibia_…`` on a 3-DOF one)."""
@@ -111,6 +114,9 @@ def report(cal: Calibration, *, truth: dict | None = None, extra: dict | None = 
     if cal.deadbands:  # each measured servo's full dead band, µs
         out["estimate"]["deadband_us"] = {k: v[0] for k, v in cal.deadbands.items()}
         out["uncertainty"]["deadband_us"] = {k: v[1] for k, v in cal.deadbands.items()}
+    if cal.fit_rms_residual is not None:  # about 1 when the model describes the robot
+        out["fit_rms_residual_sigma"] = cal.fit_rms_residual
+        out["fit_describes_robot"] = cal.fit_note() is None
     if truth is not None:
         out["truth"] = truth
     out.update(extra or {})

@@ -151,7 +151,8 @@ class Session:
         self.limits_shrunk = bool(notes)
         self.sag = calibration.sag() if self.config.sag_compensation else None
         self.summary.calibration = path or f"{calibration.model_name} ({calibration.date})"
-        self.summary.calibration_notes = list(notes)
+        fit = calibration.fit_note()
+        self.summary.calibration_notes = list(notes) + ([fit] if fit else [])
         return model2, ServoMap.from_model(model2), correction
 
     # -- the guarded solve -------------------------------------------------------------------

@@ -38,7 +38,7 @@ def test_summary_counts_refusals_and_separates_the_common_gain():
     spread = cb.compare(_report([0.0, 0.0], [0.01, 0.0], [0.03, -0.03] * 3, sigma_gain=0.01))  # +-3 %, no common part
     rows = [{"build_seed": 1, "build_family": "standard", "refused": False, "rms_residual_sigma": 0.9,
              "sim_time_s": 60.0, **common},
-            {"build_seed": 2, "build_family": "standard", "refused": False, "rms_residual_sigma": 1.1,
+            {"build_seed": 2, "build_family": "standard", "refused": False, "rms_residual_sigma": 1.6,
              "sim_time_s": 62.0, **spread},
             {"build_seed": 3, "build_family": "standard", "refused": True, "rms_residual_sigma": 3.0,
              "sim_time_s": 61.0, "message": "error: build seed 3: ..."}]
@@ -50,8 +50,10 @@ def test_summary_counts_refusals_and_separates_the_common_gain():
     assert k["gain_rms_error_less_common_median"] == pytest.approx(0.015)  # medians of 0 and 3 %
     assert k["gain_within_share"] == pytest.approx(0.5)  # 3 % is 1.5 sigma of 2 %, but 3 sigma of 1 %
     assert s["rms_residual_sigma_max"] == 3.0
+    assert s["warned"] == 1  # build 2's 1.6 sigma, written with the warning; the refused one is not counted
     table = cb.format_table("m", {"standard": s})
     assert "refused: build seeds 3" in table and "standard" in table
+    assert "1 fit(s) written with the warning (residual above 1.5 sigma)" in table
 
 
 def test_the_observed_part_leaves_out_what_the_posterior_does_not_see():

@@ -35,3 +35,13 @@ def test_a_controller_that_cannot_tell_is_not_checked(model):
     assert s.calibration_notes == [] and s.outcome == "done"
 
 
+
+
+@pytest.mark.parametrize("rms,noted", [(1.2, False), (1.8, True)])
+def test_a_loose_fit_is_one_note_and_the_run_goes_on(model, tmp_path, rms, noted):
+    """A calibration whose fit left more than 1.5σ of residual: one ``calibration_notes`` entry
+    (its stated σ understate its errors), the run levels as before."""
+    s, _ = _run(model, _calibration(model, fit_rms_residual=rms), serial=None, tmp_path=tmp_path)
+    notes = [n for n in s.calibration_notes if n.startswith("the calibration's fit left")]
+    assert len(notes) == (1 if noted else 0), s.calibration_notes
+    assert s.outcome == "done", s.message
