@@ -109,7 +109,8 @@ def compare(rep: dict) -> dict:
     ``level_error_norm_deg`` (the angle between the fitted and the true reference, small-angle),
     ``level_within``; ``joints``: per joint kind ``gain_error``, ``gain_sigma``,
     ``offset_error_deg``, ``offset_sigma_deg`` by leg; ``clock_error``, ``clock_sigma`` (PCA9685
-    boards, fractions)."""
+    boards, fractions); ``tempco_error_deg_per_C``, ``tempco_sigma_deg_per_C`` [roll, pitch]
+    (the level reference's temperature coefficient, where the fit has one), °/°C."""
     est, sig, truth = rep["estimate"], rep["uncertainty"], rep["truth"]
     err = [e - t for e, t in zip(est["imu_level_offset_deg"], truth["imu_level_offset_deg"])]
     out = {"level_error_deg": err, "level_sigma_deg": list(sig["imu_level_offset_deg"]),
@@ -129,6 +130,10 @@ def compare(rep: dict) -> dict:
     if "clock_factor" in est and "clock_factor" in truth:
         out["clock_error"] = [e - t for e, t in zip(est["clock_factor"], truth["clock_factor"])]
         out["clock_sigma"] = list(sig["clock_factor"])
+    key = "imu_level_tempco_deg_per_C"
+    if key in est and key in truth:
+        out["tempco_error_deg_per_C"] = [e - t for e, t in zip(est[key], truth[key])]
+        out["tempco_sigma_deg_per_C"] = list(sig[key])
     return out
 
 
@@ -178,7 +183,9 @@ def summarise(rows: list) -> dict:
     """Per family (``build_family``): ``robots``, ``refused``, ``level_error_deg_median``,
     ``level_error_deg_p95``, ``level_within_share`` (of the calibrated robots) and
     ``level_within_share_all`` (a refused robot counted as not covered), ``joints`` (per kind:
-    :func:`_joint_summary`), ``clock_within_share``, ``rms_residual_sigma_median``, ``_max``,
+    :func:`_joint_summary`), ``clock_within_share``, ``tempco_within_share`` (each axis's
+    temperature coefficient against its stated σ) with ``tempco_error_deg_per_C_median`` (|error|)
+    and ``tempco_sigma_deg_per_C_median``, ``rms_residual_sigma_median``, ``_max``,
     ``warned`` (written fits above :data:`~hexopt.calibration.file.FIT_WARNING_SIGMA`: said to
     describe the robot only approximately), ``sim_time_s_median``."""
     out = {}
@@ -188,6 +195,8 @@ def summarise(rows: list) -> dict:
         kinds = dict.fromkeys(k for r in ok for k in r["joints"])
         clocks = [abs(e) <= COVER_SIGMA * s for r in ok if "clock_error" in r
                   for e, s in zip(r["clock_error"], r["clock_sigma"])]
+        tempco = [(abs(e), s) for r in ok if "tempco_error_deg_per_C" in r
+                  for e, s in zip(r["tempco_error_deg_per_C"], r["tempco_sigma_deg_per_C"])]
         out[family] = {
             "robots": len(fam), "refused": len(fam) - len(ok),
             "refused_seeds": [r["build_seed"] for r in fam if r["refused"]],
@@ -198,6 +207,9 @@ def summarise(rows: list) -> dict:
             "level_within_share_all": _share(not r["refused"] and r["level_within"] for r in fam),
             "joints": {k: _joint_summary(ok, k) for k in kinds},
             "clock_within_share": _share(clocks),
+            "tempco_within_share": _share(e <= COVER_SIGMA * sd for e, sd in tempco),
+            "tempco_error_deg_per_C_median": _median(e for e, _ in tempco),
+            "tempco_sigma_deg_per_C_median": _median(sd for _, sd in tempco),
             "rms_residual_sigma_median": _median(r["rms_residual_sigma"] for r in fam),
             "rms_residual_sigma_max": max((r["rms_residual_sigma"] for r in fam
                                            if r["rms_residual_sigma"] is not None), default=None),
@@ -229,6 +241,11 @@ def format_table(model_name: str, summary: dict) -> str:
                          f"{_fmt(j.get('offset_within_share'), '.0%'):>11} {resid:>17}")
         if s["clock_within_share"] is not None:
             lines.append(f"{'':>10} clocks within {COVER_SIGMA:g} sigma: {s['clock_within_share']:.0%}")
+        if s["tempco_within_share"] is not None:
+            lines.append(f"{'':>10} temperature coefficient within {COVER_SIGMA:g} sigma: "
+                         f"{s['tempco_within_share']:.0%} of axes, |error| median "
+                         f"{s['tempco_error_deg_per_C_median']:.4f} deg/C (1 sigma median "
+                         f"{s['tempco_sigma_deg_per_C_median']:.4f})")
         if s["warned"]:
             lines.append(f"{'':>10} {s['warned']} fit(s) written with the warning (residual above "
                          f"{FIT_WARNING_SIGMA:g} sigma)")

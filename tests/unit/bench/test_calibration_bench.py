@@ -13,7 +13,7 @@ from hexopt.bench import calibration_bench as cb
 LEGS = ("LF", "LM", "LR", "RF", "RM", "RR")
 
 
-def _report(level_est, level_true, gains_err, sigma_gain=0.02, offset_err=0.0):
+def _report(level_est, level_true, gains_err, sigma_gain=0.02, offset_err=0.0, tempco=None):
     est = {"imu_level_offset_deg": list(level_est),
            "knee_gain": {n: 1.0 + e for n, e in zip(LEGS, gains_err)},
            "knee_offset_deg": {n: offset_err for n in LEGS}}
@@ -21,6 +21,9 @@ def _report(level_est, level_true, gains_err, sigma_gain=0.02, offset_err=0.0):
            "knee_offset_deg": {n: 1.0 for n in LEGS}}
     truth = {"imu_level_offset_deg": list(level_true), "knee_gain": {n: 1.0 for n in LEGS},
              "knee_offset_deg": {n: 0.0 for n in LEGS}}
+    if tempco is not None:  # (estimate, sigma, truth), each [roll, pitch] deg/C
+        est["imu_level_tempco_deg_per_C"], sig["imu_level_tempco_deg_per_C"] = list(tempco[0]), list(tempco[1])
+        truth["imu_level_tempco_deg_per_C"] = list(tempco[2])
     return {"estimate": est, "uncertainty": sig, "truth": truth}
 
 
@@ -34,7 +37,8 @@ def test_errors_are_estimate_less_truth_and_judged_against_two_sigma():
 
 
 def test_summary_counts_refusals_and_separates_the_common_gain():
-    common = cb.compare(_report([0.0, 0.0], [0.0, 0.0], [0.03] * 6))           # all six 3 % high
+    common = cb.compare(_report([0.0, 0.0], [0.0, 0.0], [0.03] * 6,           # all six 3 % high
+                                tempco=([0.010, -0.002], [0.004, 0.004], [0.001, -0.003])))
     spread = cb.compare(_report([0.0, 0.0], [0.01, 0.0], [0.03, -0.03] * 3, sigma_gain=0.01))  # +-3 %, no common part
     rows = [{"build_seed": 1, "build_family": "standard", "refused": False, "rms_residual_sigma": 0.9,
              "sim_time_s": 60.0, **common},
@@ -54,6 +58,11 @@ def test_summary_counts_refusals_and_separates_the_common_gain():
     table = cb.format_table("m", {"standard": s})
     assert "refused: build seeds 3" in table and "standard" in table
     assert "1 fit(s) written with the warning (residual above 1.5 sigma)" in table
+    # the coefficient: roll 0.009 off against 2 x 0.004 (not covered), pitch 0.001 (covered)
+    assert common["tempco_error_deg_per_C"] == pytest.approx([0.009, 0.001])
+    assert s["tempco_within_share"] == pytest.approx(0.5)
+    assert s["tempco_error_deg_per_C_median"] == pytest.approx(0.005)
+    assert "temperature coefficient within 2 sigma: 50% of axes" in table
 
 
 def test_the_observed_part_leaves_out_what_the_posterior_does_not_see():
