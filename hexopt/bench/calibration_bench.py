@@ -40,15 +40,17 @@ COVER_SIGMA = 2.0
 
 def calibration_task(task) -> dict:
     """Calibrate one robot and compare it with its truth (a sweep's task: ``(model path, build
-    seed, family)``); the row of :func:`compare` with ``build_seed``, ``build_family``,
-    ``refused``, ``message``, ``rms_residual_sigma`` and ``sim_time_s``."""
+    seed, family)`` or ``(model path, build seed, family, warm step min)``: from power-on with a
+    warm step, :func:`hexopt.bench.twin_job.fit_on_twin`); the row of :func:`compare` with
+    ``build_seed``, ``build_family``, ``refused``, ``message``, ``rms_residual_sigma`` and
+    ``sim_time_s``."""
     from hexopt.bench.twin_job import fit_on_twin
     from hexopt.calibration.result import report
     from hexopt.robot.model import load_model
 
-    model_path, build_seed, family = task
+    model_path, build_seed, family, *warm = task
     model = load_model(model_path)
-    fit = fit_on_twin(model, int(build_seed), family)
+    fit = fit_on_twin(model, int(build_seed), family, *warm[:1])
     row = {"build_seed": int(build_seed), "build_family": family, "refused": fit.calibration is None,
            "message": fit.error, "rms_residual_sigma": fit.rms_residual,
            "sim_time_s": None if fit.run is None else fit.run.sim_time_s}
@@ -254,10 +256,12 @@ def format_table(model_name: str, summary: dict) -> str:
     return "\n".join(lines)
 
 
-def run(model, build_seeds, families, executor, stream_args: dict) -> dict:
+def run(model, build_seeds, families, executor, stream_args: dict, warm_step_min: float | None = None) -> dict:
     """Calibrate every (build seed, family) of ``model`` on ``executor`` (streamed as
-    ``stream_args`` say); the JSON document."""
-    tasks = [(str(model.path), int(bs), fam) for fam in families for bs in build_seeds]
+    ``stream_args`` say; from power-on with a warm step of ``warm_step_min`` when given); the
+    JSON document."""
+    tasks = [(str(model.path), int(bs), fam, warm_step_min) for fam in families for bs in build_seeds]
     rows = executor.map(calibration_task, tasks, what="calibrations", **stream_args)
     return {"scenario": "calibration", "model": model.name, "build_seeds": list(build_seeds),
-            "build_families": list(families), "families": summarise(rows), "robots": rows}
+            "build_families": list(families), "warm_step_min": warm_step_min,
+            "families": summarise(rows), "robots": rows}

@@ -316,13 +316,14 @@ def _ambients(model, build_seeds, n_yaws: int, within_c: float, family: str = ST
     return out
 
 
-def _calibrations(model, robots, build_seeds, families, executor, warn) -> dict:
+def _calibrations(model, robots, build_seeds, families, executor, warn, warm_step_min=None) -> dict:
     """``{(build seed, family): calibration path or "error: …"}`` when the calibrated robot
-    runs (each robot calibrated once and cached: :func:`hexopt.bench.twin_job.calibrate_builds`)."""
+    runs (each robot calibrated once, with a warm step of ``warm_step_min`` from power-on when
+    given, and cached: :func:`hexopt.bench.twin_job.calibrate_builds`)."""
     if CALIBRATED not in robots:
         return {}
     keys = [(bs, fam) for fam in families for bs in build_seeds]
-    cal_paths = dict(zip(keys, calibrate_builds(executor, [(model, bs, fam) for bs, fam in keys])))
+    cal_paths = dict(zip(keys, calibrate_builds(executor, [(model, bs, fam) for bs, fam in keys], warm_step_min)))
     for (_, fam), p in cal_paths.items():
         if p.startswith("error:") and warn:
             warn(f"calibration failed ({fam} family), no calibrated runs: {p}")
@@ -347,7 +348,7 @@ def _entries(robots, families) -> list:
 def run_bench(model, *, n_yaws: int, slope_deg: float, method: str, build_seeds=(0,),
               ideal: bool = False, executor=None, stream=None, resume: bool = False, warn=None,
               robots=None, faults=(), ambient_within_c: float = AMBIENT_WITHIN_C,
-              families=(STANDARD,)) -> dict:
+              families=(STANDARD,), calibration_warm_step_min: float | None = None) -> dict:
     """Run the benchmark; returns the JSON document (see the module doc).
 
     ``robots``: names from :data:`ROBOT_NAMES` values (default: all three); ``ideal`` has no
@@ -360,7 +361,10 @@ def run_bench(model, *, n_yaws: int, slope_deg: float, method: str, build_seeds=
     (:meth:`hexopt.sweep.Executor.map`); ``warn(text)``: told of a calibration that failed.
     ``families``: the build families (:data:`hexopt.sim.as_built.FAMILIES`) each robot as built
     is drawn from, on the same build seeds and yaws (a family besides the standard one names
-    its robots :func:`robot_label`)."""
+    its robots :func:`robot_label`). ``calibration_warm_step_min``: each robot calibrated from
+    power-on with a warm step of this many minutes (``hexopt calibrate --warm-step``: the level
+    reference's temperature coefficient from the warm-up), None: as ``hexopt calibrate`` runs by
+    default."""
     executor = Executor(jobs=1, progress=False) if executor is None else executor
     faults = tuple(faults)
     yaws = np.random.default_rng(SEED).uniform(-math.pi, math.pi, n_yaws)
@@ -371,7 +375,7 @@ def run_bench(model, *, n_yaws: int, slope_deg: float, method: str, build_seeds=
     robots = [r for r in (AS_DRAWN, AS_BUILT, CALIBRATED, CALIBRATED_ANY) if r in robots]
     families = list(families)
     entries = _entries(robots, families)
-    cal_paths = _calibrations(model, robots, build_seeds, families, executor, warn)
+    cal_paths = _calibrations(model, robots, build_seeds, families, executor, warn, calibration_warm_step_min)
     seeds_of, ambient = {}, {}
     for fam in families:
         calibrated = [bs for bs in build_seeds if not str(cal_paths.get((bs, fam), "")).startswith("error:")]
@@ -394,7 +398,8 @@ def run_bench(model, *, n_yaws: int, slope_deg: float, method: str, build_seeds=
     out = {"slope_deg": slope_deg, "method": method,
            "yaws_deg": [round(math.degrees(y), 3) for y in yaws],
            "build_seeds": list(build_seeds), "build_families": families,
-           "ambient_within_c": ambient_within_c, "robots": {},
+           "ambient_within_c": ambient_within_c, "calibration_warm_step_min": calibration_warm_step_min,
+           "robots": {},
            "calibrations": {(str(bs) if fam == STANDARD else f"{fam}:{bs}"): p
                             for (bs, fam), p in cal_paths.items()}}
     for label, robot, fam in entries:
@@ -421,7 +426,9 @@ def format_table(result: dict) -> str:
     seeds = result.get("build_seeds", [])
     families = ", ".join(result.get("build_families", [STANDARD]))
     lines = [f"twin benchmark: {len(result['yaws_deg'])} random yaws on a {result['slope_deg']:g} deg slope, "
-             f"solver {result['method']}, as built: build seeds {','.join(map(str, seeds))} ({families} family)",
+             f"solver {result['method']}, as built: build seeds {','.join(map(str, seeds))} ({families} family)"
+             + ("" if result.get("calibration_warm_step_min") is None else
+                f"; calibrated from power-on with a {result['calibration_warm_step_min']:g} min warm step"),
              f"{'robot':>9} {'band':>8} {'success':>8} {'1 iter':>7} {'beyond (true)':>13} {'iter med/max':>13} "
              f"{'t_band s med/max':>17} {'true tilt deg med/p95/max':>26} {'(all runs)':>12} {'slip mm med/max':>16} "
              f"{'wall s med/max':>15}"]
@@ -506,6 +513,10 @@ def configure(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--ambient-within", type=float, default=AMBIENT_WITHIN_C, metavar="DEG_C",
                    help="the calibrated robot's runs: ambient within this of its calibration's "
                         f"(default {AMBIENT_WITHIN_C:g} C); '{CALIBRATED_ANY}' runs it over 18-30 C")
+    p.add_argument("--warm-step", type=float, default=None, metavar="MIN",
+                   help="calibrate each robot as built from power-on with a warm step of MIN minutes "
+                        "(hexopt calibrate --warm-step: the level reference's temperature coefficient "
+                        "from the warm-up), cached apart; default: as hexopt calibrate runs without one")
     p.add_argument("--ideal", action="store_true",
                    help="no effect: the robot as drawn is one of --robots")
     p.add_argument("--robots", default=ROBOTS_DEFAULT, metavar="LIST",
@@ -529,6 +540,8 @@ def run(args: argparse.Namespace) -> int:
         families = parse_families(args.build_family)
         if not (math.isfinite(args.ambient_within) and args.ambient_within >= 0):
             raise ValueError(f"--ambient-within: expected a temperature >= 0 C, got {args.ambient_within:g}")
+        if args.warm_step is not None and not (math.isfinite(args.warm_step) and args.warm_step > 0):
+            raise ValueError(f"--warm-step: expected minutes > 0, got {args.warm_step:g}")
         names = [n.strip() for n in args.robots.split(",") if n.strip()]
         bad = [n for n in names if n not in ROBOT_NAMES]
         if bad or not names:
@@ -572,6 +585,7 @@ def run(args: argparse.Namespace) -> int:
                 model, n_yaws=args.yaws or 20, slope_deg=7.6 if args.slope is None else args.slope,
                 method=args.method, build_seeds=seeds, robots=robots, faults=faults,
                 ambient_within_c=args.ambient_within, executor=ex, families=families,
+                calibration_warm_step_min=args.warm_step,
                 warn=lambda msg: print(f"  {msg}", file=sys.stderr), **stream)
     _report(results, args.json)
     return 0
@@ -594,7 +608,7 @@ def _run_calibration(args, model, seeds, families, executor, opts) -> int:
     writes ``--json``."""
     from hexopt.bench import calibration_bench as cb
 
-    doc = cb.run(model, seeds, families, executor, opts.stream_args())
+    doc = cb.run(model, seeds, families, executor, opts.stream_args(), args.warm_step)
     print(cb.format_table(model.name, doc["families"]))
     if args.json:
         with open(args.json, "w") as f:
@@ -677,7 +691,7 @@ def run_scenario(args, model, build_seeds, robots, executor, opts, family: str =
     seeds = list(build_seeds)
     cal_paths = {}
     if CALIBRATED in robots:
-        cal_paths = dict(zip(seeds, calibrate_builds(executor, [(model, bs, family) for bs in seeds])))
+        cal_paths = dict(zip(seeds, calibrate_builds(executor, [(model, bs, family) for bs in seeds], args.warm_step)))
         for bs, p in cal_paths.items():
             if p.startswith("error:"):
                 print(f"calibration failed, its runs fail: {p}", file=sys.stderr)

@@ -126,31 +126,35 @@ def calibration_ambient_c(model, build_seed: int, family: str = STANDARD) -> flo
                                conditions_rng(CALIBRATION_SEED, "calibration")).ambient_c
 
 
-def calibration_path(model, build_seed: int, family: str = STANDARD):
+def calibration_path(model, build_seed: int, family: str = STANDARD, warm_step_min: float | None = None):
     """Where the benchmarks keep build seed N's calibration: build/<model>/calibration_build<N>.toml
     (next to the compiled solver, :func:`hexopt.compiled.runtime` conventions), a validation
-    robot's calibration_validation_build<N>.toml."""
+    robot's calibration_validation_build<N>.toml; one made with a warm step
+    (:func:`fit_on_twin`) ``calibration_warm<MIN>_build<N>.toml`` (the family after ``warm<MIN>``)."""
     from hexopt.compiled.runtime import default_build_dir
 
-    prefix = "calibration" if family == STANDARD else f"calibration_{family}"
+    prefix = "calibration" + ("" if warm_step_min is None else f"_warm{warm_step_min:g}")
+    prefix += "" if family == STANDARD else f"_{family}"
     return default_build_dir(model) / f"{prefix}_build{int(build_seed)}.toml"
 
 
-def calibration_method(model, build_seed: int, family: str = STANDARD) -> str:
+def calibration_method(model, build_seed: int, family: str = STANDARD, warm_step_min: float | None = None) -> str:
     """The ``method`` a cached calibration of ``model``'s ``build_seed`` is recognised by."""
     from hexopt.calibration.estimate import method_of
 
     robot = f"build seed {build_seed}" + ("" if family == STANDARD else f" ({family} family)")
+    if warm_step_min is not None:
+        robot += f", from power-on with a {warm_step_min:g} min warm step"
     return f"{method_of(model)}; {CALIBRATION_RUN}, {robot}"
 
 
-def cached_calibration(model, build_seed: int, family: str = STANDARD):
+def cached_calibration(model, build_seed: int, family: str = STANDARD, warm_step_min: float | None = None):
     """The path of build seed N's calibration when a valid one is cached on this machine
     (made by :func:`make_calibration` for this model file, with every figure a run needs),
     else None."""
     from hexopt.calibration.file import CalibrationFileError, read
 
-    path = calibration_path(model, build_seed, family)
+    path = calibration_path(model, build_seed, family, warm_step_min)
     try:
         cached = read(path, model)
     except CalibrationFileError:
@@ -158,21 +162,24 @@ def cached_calibration(model, build_seed: int, family: str = STANDARD):
     from hexopt.robot.leg_kinds import SERIAL_3DOF
 
     needs_sag = model.leg_kind != SERIAL_3DOF  # a 3-DOF calibration carries no [load]
-    if (cached.method == calibration_method(model, build_seed, family) and (cached.sag() is not None or not needs_sag)
+    if (cached.method == calibration_method(model, build_seed, family, warm_step_min)
+            and (cached.sag() is not None or not needs_sag)
             and cached.imu_tilt_sensitivity is not None and cached.accel_scale is not None):
         return path
     return None
 
 
 def make_calibration(task) -> str:
-    """Calibrate one build seed on the twin (a sweep task: ``(model_path, build_seed)`` or
-    ``(model_path, build_seed, family)``);
+    """Calibrate one build seed on the twin (a sweep task: ``(model_path, build_seed)``,
+    ``(model_path, build_seed, family)`` or ``(model_path, build_seed, family, warm_step_min)``);
     returns the calibration file's text, or ``"error: …"`` when the fit failed. Writes no file:
     the caller keeps it (:func:`calibrate_builds`), wherever the task ran."""
     from hexopt.robot.model import load_model
 
-    model_path, build_seed, family = (*task, STANDARD)[:3]
-    fit = fit_on_twin(load_model(model_path), build_seed, family)
+    model_path, build_seed, *rest = task
+    family = rest[0] if rest else STANDARD
+    warm = rest[1] if len(rest) > 1 else None
+    fit = fit_on_twin(load_model(model_path), build_seed, family, warm)
     return fit.error if fit.calibration is None else fit.calibration.to_toml()
 
 
@@ -201,9 +208,11 @@ class TwinFit:
     estimate: object = None
 
 
-def fit_on_twin(model, build_seed: int, family: str = STANDARD) -> TwinFit:
+def fit_on_twin(model, build_seed: int, family: str = STANDARD, warm_step_min: float | None = None) -> TwinFit:
     """Calibrate one robot as built on the twin (run seed :data:`CALIBRATION_SEED`), fit it and
-    apply the residual gate, as ``hexopt calibrate --sim`` does."""
+    apply the residual gate, as ``hexopt calibrate --sim`` does; with ``warm_step_min``, as
+    ``hexopt calibrate --sim --warm-step MIN`` started straight after power-on (the warm-up
+    the level reference's temperature coefficient is fitted from)."""
     from hexopt.calibration.estimate import check_fit, estimate
     from hexopt.calibration.result import calibration_from
     from hexopt.errors import HexoptError
@@ -211,25 +220,27 @@ def fit_on_twin(model, build_seed: int, family: str = STANDARD) -> TwinFit:
 
     run = est = None
     try:
-        run = calibrate_on_twin(model, seed=CALIBRATION_SEED, build_seed=build_seed, build_family=family)
+        warm = {} if warm_step_min is None else {"warm_step_s": 60.0 * warm_step_min, "powered_for_s": 0.0}
+        run = calibrate_on_twin(model, seed=CALIBRATION_SEED, build_seed=build_seed, build_family=family, **warm)
         est = estimate(model, run.recording.measurements)
         check_fit(model, est)
     except HexoptError as exc:  # the calibration faulted or the fit failed: no calibrated rows
         return TwinFit(None, f"error: build seed {build_seed}: {exc}", run,
                        None if est is None else float(est.rms_residual), est)
     cal = calibration_from(model, est, temperature_c=run.recording.temperature_c,
-                           method=calibration_method(model, build_seed, family), magnitudes=run.recording.magnitudes,
+                           method=calibration_method(model, build_seed, family, warm_step_min),
+                           magnitudes=run.recording.magnitudes,
                            imu_self_test=run.imu_self_test)
     return TwinFit(cal, None, run, float(est.rms_residual), est)
 
 
-def _keep(model, build_seed: int, family: str, text: str) -> str:
+def _keep(model, build_seed: int, family: str, warm_step_min, text: str) -> str:
     """Write a made calibration where this machine caches it; its path (or the error)."""
     if text.startswith("error:"):
         return text
     from hexopt.calibration.file import CalibrationFileError
 
-    path = calibration_path(model, build_seed, family)
+    path = calibration_path(model, build_seed, family, warm_step_min)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text, encoding="utf-8")
@@ -238,18 +249,19 @@ def _keep(model, build_seed: int, family: str, text: str) -> str:
     return str(path)
 
 
-def calibrate_builds(executor, robots) -> list:
+def calibrate_builds(executor, robots, warm_step_min: float | None = None) -> list:
     """The calibration path (or ``"error: …"``) of each ``(model, build seed)`` or ``(model,
-    build seed, family)`` of ``robots``: the cached ones as they are, the missing ones made as
+    build seed, family)`` of ``robots`` (each with a warm step of ``warm_step_min`` from power-on
+    when given: :func:`fit_on_twin`): the cached ones as they are, the missing ones made as
     one sweep on ``executor`` (:class:`hexopt.sweep.Executor`; on its workers, wherever they
     are) and cached here."""
     robots = [(*r, STANDARD)[:3] for r in robots]
-    out = [cached_calibration(model, bs, fam) for model, bs, fam in robots]
+    out = [cached_calibration(model, bs, fam, warm_step_min) for model, bs, fam in robots]
     todo = [i for i, p in enumerate(out) if p is None]
-    texts = executor.map(make_calibration, [(str(robots[i][0].path), robots[i][1], robots[i][2]) for i in todo],
-                         what="calibrations")
+    texts = executor.map(make_calibration, [(str(robots[i][0].path), robots[i][1], robots[i][2], warm_step_min)
+                                            for i in todo], what="calibrations")
     for i, text in zip(todo, texts):
-        out[i] = _keep(*robots[i], text)
+        out[i] = _keep(*robots[i], warm_step_min, text)
     return [str(p) for p in out]
 
 

@@ -62,7 +62,8 @@ def test_two_families_run_side_by_side_on_the_same_seeds_and_yaws(monkeypatch):
     model = load_model("models/paper_hexapod.toml")
     asked = []
 
-    def calibrate(_ex, robots):
+    def calibrate(_ex, robots, warm_step_min=None):
+        assert warm_step_min is None
         asked.extend((bs, fam) for _, bs, fam in robots)
         return ["error: the fit" if (bs, fam) == (2, "validation") else f"/c/{fam}{bs}.toml"
                 for _, bs, fam in robots]
@@ -88,6 +89,34 @@ def test_two_families_run_side_by_side_on_the_same_seeds_and_yaws(monkeypatch):
     assert val["bands"]["0.3"]["success_rate"] == pytest.approx(2 / 4)  # seed 2's two yaws are faults
     assert doc["robots"]["as built calibrated"]["bands"]["0.3"]["success_rate"] == 1.0
     assert doc["bands"] == doc["robots"]["as built"]["bands"]
+
+
+def test_a_warm_step_reaches_every_calibration_and_is_cached_apart(monkeypatch):
+    """``--warm-step MIN``: the calibrations are asked for with it, the document and the table
+    say so, and a warm-step calibration has its own cache file and method (a cached calibration
+    without the warm step is not taken for one with it)."""
+    from hexopt.bench import twin_job as tj
+    from hexopt.robot.model import load_model
+
+    model = load_model("models/paper_hexapod.toml")
+    warm = []
+
+    def calibrate(_ex, robots, warm_step_min=None):
+        warm.append(warm_step_min)
+        return [f"/c/{bs}.toml" for _, bs, _ in robots]
+
+    monkeypatch.setattr(tb, "calibrate_builds", calibrate)
+    monkeypatch.setattr(tb, "with_calibration_text", list)
+    doc = tb.run_bench(model, n_yaws=1, slope_deg=7.6, method="compiled", build_seeds=[1],
+                       robots=[tb.CALIBRATED], executor=_Inline(), calibration_warm_step_min=10.0)
+    assert warm == [10.0] and doc["calibration_warm_step_min"] == 10.0
+    assert "calibrated from power-on with a 10 min warm step" in tb.format_table(doc).splitlines()[0]
+    paths = {tj.calibration_path(model, 5, fam, w).name for fam in ("standard", "validation") for w in (None, 10.0)}
+    assert paths == {"calibration_build5.toml", "calibration_validation_build5.toml",
+                     "calibration_warm10_build5.toml", "calibration_warm10_validation_build5.toml"}
+    assert tj.calibration_method(model, 5, "standard", 10.0).endswith(
+        "build seed 5, from power-on with a 10 min warm step")
+    assert tj.calibration_method(model, 5) != tj.calibration_method(model, 5, warm_step_min=10.0)
 
 
 @pytest.mark.parametrize("text,want", [("standard", ["standard"]), ("validation, standard", ["validation", "standard"]),
@@ -126,3 +155,20 @@ def test_the_oracle_judges_a_give_up_from_the_robots_true_start(slope_deg, beyon
     run = SimpleNamespace(truth=SimpleNamespace(roll_deg=[math.degrees(roll)], pitch_deg=[math.degrees(pitch)]))
     job = TwinJob("models/paper_hexapod.toml", slope_deg, math.radians(45.0), build_seed=3, band_deg=0.3)
     assert tb.beyond_true_reach(model, job, run) is beyond
+
+
+@pytest.mark.parametrize("task,want", [(("models/paper_hexapod.toml", 3), ("standard", None)),
+                                       (("models/paper_hexapod.toml", 3, "validation"), ("validation", None)),
+                                       (("models/paper_hexapod.toml", 3, "standard", 10.0), ("standard", 10.0))])
+def test_a_calibration_task_carries_its_family_and_warm_step(monkeypatch, task, want):
+    from hexopt.bench import twin_job as tj
+
+    seen = []
+
+    def fit(model, build_seed, family, warm_step_min):
+        seen.append((build_seed, family, warm_step_min))
+        return tj.TwinFit(None, "error: not run", None, None)
+
+    monkeypatch.setattr(tj, "fit_on_twin", fit)
+    assert tj.make_calibration(task) == "error: not run"
+    assert seen == [(3, *want)]
