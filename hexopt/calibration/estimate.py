@@ -450,8 +450,21 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=None,
     n_meas = 2 * len(measurements)
     rms = math.sqrt(float(r[:n_meas] @ r[:n_meas]) / n_meas)
     return Estimate(theta=theta, sigma=np.sqrt(np.diag(cov)), covariance=cov,
-                    unobserved=_unobserved(model, cov, w), rms_residual=rms, iterations=it,
+                    unobserved=_unobserved(model, cov, w) + _unobserved_compliance(model, cov, w),
+                    rms_residual=rms, iterations=it,
                     tempco_index=tempco, temperature_c=t_ref)
+
+
+def _unobserved_compliance(model, cov, w) -> tuple[str, ...]:
+    """The knees' (joints') compliance when the data leave it near its prior (posterior σ above
+    :data:`UNOBSERVED_RATIO` of the prior's), as one entry; else none. Apart from the reported
+    parameters' combinations: the levelling's sag aim uses it ([load]), and the plan's poses
+    barely load the feet unequally (docs/calibration.md, "What is left, and why")."""
+    k = layout(model).COMPLIANCE
+    ratio = math.sqrt(max(float(cov[k, k]), 0.0)) * float(w[k])
+    if ratio <= UNOBSERVED_RATIO:
+        return ()
+    return (f"compliance (its posterior sigma {ratio:.2f} of its prior's: near the model's servos')",)
 
 
 def _unobserved(model, cov, w) -> tuple[str, ...]:

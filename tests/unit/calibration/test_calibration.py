@@ -403,3 +403,20 @@ def test_temperature_warning(model):
     assert cal.temperature_note(33.5, math.radians(0.3)) is None
     note = cal.temperature_note(33.5, math.radians(0.035))
     assert "0.057 deg" in note and "more than half the +-0.035 deg band" in note
+
+
+def test_the_compliance_the_plan_barely_sees_is_named_unobserved(model):
+    """The planned six-foot poses load the feet almost equally: the compliance's posterior stays
+    near its prior (0.90 of it here), and the fit says so in ``unobserved`` (the sag aim then
+    works with about the model's servos' figure). Five-legged poses, which shift a leg's load to
+    the others, pin it (0.26 of the prior, 3.8 against the truth's 3.7 rad/m) and it is not named."""
+    th = truth_vector(3)
+    k = ob.COMPLIANCE
+    prior_sigma = es.prior(model)[1][k]
+    six = es.estimate(model, synthetic(model, th, noise_deg=0.01, seed=1, stop_points=True))
+    assert six.sigma[k] > es.UNOBSERVED_RATIO * prior_sigma
+    assert [u for u in six.unobserved if u.startswith("compliance (its posterior sigma 0.")] != []
+    five = pl.plan(model, planes=pl.PLANES + pl.FIVE_LEGGED, knee_load=False)
+    est = es.estimate(model, synthetic(model, th, noise_deg=0.01, seed=1, poses=five, stop_points=True))
+    assert est.sigma[k] < 0.3 * prior_sigma and abs(est.theta[k] - th[k]) < 2 * est.sigma[k]
+    assert not [u for u in est.unobserved if u.startswith("compliance")]
