@@ -3,6 +3,24 @@ case an edit of a written file's text and the fragments its one error must name.
 
 import re
 
+import pytest
+
+from conftest import ROOT
+from format_fingerprints import GOLDEN_CALIBRATION
+from hexopt.calibration.file import CalibrationFileError, read
+
+
+def assert_table_refused(model, tmp_path, table: str, match: str) -> None:
+    """The golden calibration written anew with ``table`` (TOML text, its header included) put
+    before ``[unobserved]``: reading it is refused in one line matching ``match``."""
+    path = tmp_path / "cal.toml"
+    read(ROOT / GOLDEN_CALIBRATION, model).write(path)
+    text = path.read_text(encoding="utf-8").replace("\n[unobserved]\n", "\n" + table + "\n[unobserved]\n", 1)
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(CalibrationFileError, match=match) as err:
+        read(path, model)
+    assert "\n" not in str(err.value)
+
 
 def _entry(leg="LF", joint="knee", **values):
     keys = {"gain": 1.0, "gain_sigma": 0.01, "offset_deg": 0.0, "offset_sigma_deg": 0.1, **values}

@@ -10,8 +10,9 @@ import dataclasses
 import pytest
 
 from conftest import ROOT
+from calibration_cases import assert_table_refused
 from format_fingerprints import GOLDEN_CALIBRATION
-from hexopt.calibration.file import DEADBAND_MARGIN_SIGMAS, CalibrationFileError, read
+from hexopt.calibration.file import DEADBAND_MARGIN_SIGMAS, read
 
 GOLDEN = ROOT / GOLDEN_CALIBRATION
 BANDS = {"LF.knee": (4.52, 0.21), "RF.knee": (8.25, 0.55)}
@@ -86,13 +87,7 @@ _OK = "band_us = 4.0\nband_sigma_us = 0.2\n"
     (_E + "band_us = \"4\"\nband_sigma_us = 0.2\n", r"cal\.toml: deadband\.LF\.knee\.band_us: expected a finite number"),
 ], ids=["missing-sigma", "out-of-range", "unknown-key", "unknown-leg", "unknown-joint", "string"])
 def test_bad_bands_refused_in_one_line(model, tmp_path, table, match):
-    path = tmp_path / "cal.toml"
-    read(GOLDEN, model).write(path)
-    text = path.read_text(encoding="utf-8").replace("\n[unobserved]\n", "\n" + table + "\n[unobserved]\n", 1)
-    path.write_text(text, encoding="utf-8")
-    with pytest.raises(CalibrationFileError, match=match) as err:
-        read(path, model)
-    assert "\n" not in str(err.value)
+    assert_table_refused(model, tmp_path, table, match)
 
 
 def test_recorded_bands_reach_the_file(model):

@@ -9,8 +9,9 @@ import dataclasses
 import pytest
 
 from conftest import ROOT
+from calibration_cases import assert_table_refused
 from format_fingerprints import GOLDEN_CALIBRATION
-from hexopt.calibration.file import FIT_WARNING_SIGMA, CalibrationFileError, read
+from hexopt.calibration.file import FIT_WARNING_SIGMA, read
 from hexopt.calibration.result import report
 
 GOLDEN = ROOT / GOLDEN_CALIBRATION
@@ -46,10 +47,4 @@ def test_the_fit_round_trips_and_a_loose_one_says_so(model, tmp_path, rms, warne
     ("rms_residual_sigma = 1.2\nposes = 60\n", r"cal\.toml: \[fit\] must be a table with rms_residual_sigma alone"),
 ], ids=["negative", "string", "unknown-key"])
 def test_bad_fit_refused_in_one_line(model, tmp_path, table, match):
-    path = tmp_path / "cal.toml"
-    read(GOLDEN, model).write(path)
-    text = path.read_text(encoding="utf-8").replace("\n[unobserved]\n", "\n[fit]\n" + table + "\n[unobserved]\n", 1)
-    path.write_text(text, encoding="utf-8")
-    with pytest.raises(CalibrationFileError, match=match) as err:
-        read(path, model)
-    assert "\n" not in str(err.value)
+    assert_table_refused(model, tmp_path, "[fit]\n" + table, match)

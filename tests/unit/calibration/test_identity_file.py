@@ -10,6 +10,7 @@ import dataclasses
 import pytest
 
 from conftest import ROOT
+from calibration_cases import assert_table_refused
 from format_fingerprints import GOLDEN_CALIBRATION
 from hexopt.calibration.file import CalibrationFileError, read
 
@@ -52,13 +53,7 @@ def test_another_imu_is_named_in_one_warning(model):
     ("imu_self_test = [1, 2, 3, 4]\nmaestro = 1\n", r"cal\.toml: identity\.maestro: unknown key"),
 ], ids=["three", "over-255", "negative", "float", "string", "unknown-key"])
 def test_bad_identity_refused_in_one_line(model, tmp_path, table, match):
-    path = tmp_path / "cal.toml"
-    read(GOLDEN, model).write(path)
-    text = path.read_text(encoding="utf-8").replace("\n[unobserved]\n", "\n[identity]\n" + table + "\n[unobserved]\n", 1)
-    path.write_text(text, encoding="utf-8")
-    with pytest.raises(CalibrationFileError, match=match) as err:
-        read(path, model)
-    assert "\n" not in str(err.value)
+    assert_table_refused(model, tmp_path, "[identity]\n" + table, match)
 
 
 # -- the Maestro's USB serial number -------------------------------------------------------------
