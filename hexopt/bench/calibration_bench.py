@@ -40,17 +40,17 @@ COVER_SIGMA = 2.0
 
 def calibration_task(task) -> dict:
     """Calibrate one robot and compare it with its truth (a sweep's task: ``(model path, build
-    seed, family)`` or ``(model path, build seed, family, warm step min)``: from power-on with a
-    warm step, :func:`hexopt.bench.twin_job.fit_on_twin`); the row of :func:`compare` with
+    seed, family, warm step min or None)``: with minutes, from power-on with a warm step,
+    :func:`hexopt.bench.twin_job.fit_on_twin`); the row of :func:`compare` with
     ``build_seed``, ``build_family``, ``refused``, ``message``, ``rms_residual_sigma`` and
     ``sim_time_s``."""
     from hexopt.bench.twin_job import fit_on_twin
     from hexopt.calibration.result import report
     from hexopt.robot.model import load_model
 
-    model_path, build_seed, family, *warm = task
+    model_path, build_seed, family, warm_step_min = task
     model = load_model(model_path)
-    fit = fit_on_twin(model, int(build_seed), family, *warm[:1])
+    fit = fit_on_twin(model, int(build_seed), family, warm_step_min)
     row = {"build_seed": int(build_seed), "build_family": family, "refused": fit.calibration is None,
            "message": fit.error, "rms_residual_sigma": fit.rms_residual,
            "sim_time_s": None if fit.run is None else fit.run.sim_time_s}

@@ -101,8 +101,9 @@ def _fit_and_write(model, recording, args, *, truth=None, extra=None, imu_self_t
         print(f"not observed by these measurements (left at its prior): {combo}")
     print(f"fit: {len(recording.measurements)} poses, rms residual {est.rms_residual:.2f} sigma, "
           f"IMU at {recording.temperature_c:.1f} C; wrote {args.output}")
-    if cal.fit_note():
-        print(f"warning: {cal.fit_note()}", file=sys.stderr)
+    note = cal.fit_note()
+    if note:
+        print(f"warning: {note}", file=sys.stderr)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(report(cal, truth=truth, extra=extra), f, indent=1)
