@@ -77,9 +77,6 @@ def _check_leg_kind(args, kind: str) -> None:
     for name, owner in _KIND_FLAGS.items():
         if getattr(args, name) is not None and owner != kind:
             raise DesignSpaceError(f"--{name.replace('_', '-')}: a limit of {owner} legs; {args.model} has {kind} legs")
-    if kind == SERIAL_3DOF and args.optimise:
-        raise DesignSpaceError(f"--optimise: the refinement NLP is the rod linkage's; {args.model} has {kind} legs "
-                               f"(its candidates are scored by the sweep alone)")
 
 
 def build_problem(args):
@@ -168,6 +165,14 @@ def as_json(problem, args, result, refined) -> dict:
             "optimised": refined}
 
 
+def optimised_line(r: dict) -> str:
+    """One refined design in words (the rod linkage's envelope also by the NLP path)."""
+    by_nlp = f"by the NLP path {r['envelope_nlp_min_deg']:.2f}; " if "envelope_nlp_min_deg" in r else ""
+    verdict = "valid" if r["valid"] else "violates: " + "; ".join(r["reasons"])
+    return (f"optimised from #{r['start']}: envelope min {r.get('envelope_min_deg', math.nan):.2f} deg "
+            f"({by_nlp}{verdict}), the refinement NLP predicted {r['predicted_min_deg']:.2f}")
+
+
 def best_row(result, refined):
     """The design ``--write-model`` writes: the best refined one when it beats the sweep's."""
     sweep_best = None if result.best is None else result.rows[result.best]
@@ -212,16 +217,14 @@ def run(args: argparse.Namespace) -> int:
             score_repositioning(problem, result, args.reposition_top, lambda fn, tasks, what: ex.map(fn, tasks, what=what))
     refined = []
     if args.optimise:
-        from hexopt.design.optimise import refine_best
+        from hexopt.design import optimise, serial_optimise
 
+        refine_best = (serial_optimise if problem.leg_kind == SERIAL_3DOF else optimise).refine_best
         refined = refine_best(problem, result, args.optimise)
     for line in summary(problem, result):
         print(line)
     for r in refined:
-        print(f"optimised from #{r['start']}: envelope min {r.get('envelope_min_deg', math.nan):.2f} deg "
-              f"(by the NLP path {r.get('envelope_nlp_min_deg', math.nan):.2f}; "
-              f"{'valid' if r['valid'] else 'violates: ' + '; '.join(r['reasons'])}), the refinement NLP "
-              f"predicted {r['predicted_min_deg']:.2f}")
+        print(optimised_line(r))
     if args.write_model and best_row(result, refined) is None:
         print(f"no valid design: {args.write_model} not written")
     write_outputs(args, problem, result, refined)

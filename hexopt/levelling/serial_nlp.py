@@ -91,8 +91,10 @@ class SerialNlp:
         return {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
 
 
-def _constraints(model: "Model", x, p) -> tuple[list, list, list]:
-    """(g, lbg, ubg) as lists, in the module doc's order."""
+def level_constraints(model: "Model", x, p) -> tuple[list, list, list]:
+    """(g, lbg, ubg) as lists, in the module doc's order: every constraint of a levelling
+    solve, for decision ``x`` and parameters ``p`` (floats or symbols; the design refinement
+    of :mod:`hexopt.design.serial_optimise` builds them on a symbolic design)."""
     pose = sp.pose_expr(model, x, p)
     s = x[sp.X_S]
     loads = sp.loads_expr(model, pose)
@@ -135,7 +137,7 @@ def serial_levelling_nlp(model: "Model") -> SerialNlp:
     w = x[sp.X_W]
     f = (p[sp.P_TILT_WEIGHT] * ca.dot(w, w) - p[sp.P_MARGIN_WEIGHT] * x[sp.X_S]
          + sp.REGULARISER * sp.regulariser_expr(model, pose))
-    g, lbg, ubg = _constraints(model, x, p)
+    g, lbg, ubg = level_constraints(model, x, p)
     bounds = _bounds(model)
     return SerialNlp(ca.SX(x), p, f, ca.vertcat(*g), np.array(lbg), np.array(ubg), *bounds)
 
@@ -183,7 +185,7 @@ def reduced_level_nlp(model: "Model") -> ReducedLevelNlp:
     full = ca.vertcat(*q, *t, 0.0, 0.0, xr[XR_S])
     pose = sp.pose_expr(model, full, p)
     f = -p[sp.P_MARGIN_WEIGHT] * xr[XR_S] + sp.REGULARISER * sp.regulariser_expr(model, pose)
-    g, lbg, ubg = _constraints(model, full, p)
+    g, lbg, ubg = level_constraints(model, full, p)
     lbx, ubx, _, _ = _bounds(model)
     keep = np.r_[np.arange(sp.X_T.start, sp.X_T.stop), sp.X_S]
     return ReducedLevelNlp(x=xr, p=p, f=f, g=ca.vertcat(*g[sp.N_Q:]), lbg=np.array(lbg[sp.N_Q:]),

@@ -92,7 +92,6 @@ SERIAL_SMALL = [FREENOVE, "--vary", "linkage.femur_mm=80:100", "--vary", "linkag
     (FREENOVE, ["--vary", "linkage.femur_mm=80:100", "--min-crank-deg", "4"], "--min-crank-deg: a limit of rod-linkage-2dof legs"),
     (str(MODEL_PATH), ["--vary", "linkage.EG_mm=44:58", "--min-joint-margin-deg", "4"],
      "--min-joint-margin-deg: a limit of serial-3dof legs"),
-    (FREENOVE, ["--vary", "linkage.femur_mm=80:100", "--optimise"], "--optimise: the refinement NLP is the rod linkage's"),
 ])
 def test_a_key_or_flag_of_the_other_leg_kind_is_one_error_line(model, argv, says, capsys):
     assert main(["design", model, *argv]) == 2
@@ -125,3 +124,27 @@ def test_a_3dof_design_writes_a_model_whose_envelope_is_the_candidates(tmp_path,
     rows = serial_envelope(model, np.radians([0.0, 90.0, 180.0, 270.0]))
     assert [round(math.degrees(r.max_inclination), 4) for r in rows] == row["envelope_deg"]
     assert row["stability_margin_mm"] == pytest.approx(1e3 * min(r.stability_margin for r in rows))
+
+
+@pytest.mark.slow
+def test_a_3dof_design_optimised_writes_the_refined_model(tmp_path, capsys):
+    """--optimise on 3-DOF legs: the best candidate refined by its NLP, the refined design
+    written (it beats the sweep: the femur's lower limit binds at the edge), and the written
+    file's own 3-DOF envelope is the refined row's."""
+    from hexopt.levelling.serial_envelope import serial_envelope
+
+    out, best = tmp_path / "d.json", tmp_path / "best.toml"
+    code = main(["design", FREENOVE, "--vary", "linkage.femur_mm=80:100", "--vary", "legs.femur_limits_deg[0]=-70:-50",
+                 "--samples", "2", "--headings", "4", "--jobs", "1", "--optimise", "1",
+                 "--json", str(out), "--write-model", str(best)])
+    printed = capsys.readouterr().out
+    data = json.loads(out.read_text())
+    assert code == 0, printed
+    [refined] = data["optimised"]
+    assert refined["refined_keys"] == ["linkage.femur_mm", "legs.femur_limits_deg[0]"] and refined["valid"]
+    assert refined["envelope_min_deg"] > data["candidates"][data["best"]]["envelope_min_deg"]
+    assert f"optimised from #{refined['start']}: envelope min {refined['envelope_min_deg']:.2f} deg (valid)" in printed
+    model = load_model(best)
+    assert math.degrees(model.leg("LF").femur_limits[0]) == pytest.approx(refined["params"]["legs.femur_limits_deg[0]"])
+    rows = serial_envelope(model, np.radians([0.0, 90.0, 180.0, 270.0]))
+    assert [round(math.degrees(r.max_inclination), 4) for r in rows] == refined["envelope_deg"]

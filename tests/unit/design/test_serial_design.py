@@ -136,3 +136,58 @@ def test_repositioning_the_feet_levels_at_least_the_fixed_feet_edge():
     gain = np.array(moved["reposition_deg"]) - np.array(row["envelope_deg"])
     assert np.all(gain >= 0.5) and np.all(gain <= 3.0), gain
     assert moved["reposition_min_deg"] == pytest.approx(min(moved["reposition_deg"]), abs=1e-3)
+
+
+# -- the refinement NLP --------------------------------------------------------------------
+
+REFINED_KEYS = ["linkage.coxa_mm=28:38", "legs.mount_mm[0]=70:82", "legs.LF.mount_mm[1]=50:60",
+                "legs.tibia_limits_deg[1]=140:160", "stance.femur_deg=15:25", "legs.LR.mount_yaw_deg=140:150"]
+
+
+def test_the_refinements_design_is_the_loaders_at_any_values():
+    """The symbolic design (affine in each key, from models the loader made at x0 +- delta),
+    evaluated at other values, equals the model the loader makes there, field by field; keys
+    that move the body or the servos are held."""
+    from hexopt.design import serial_optimise as so
+
+    p = problem([*REFINED_KEYS, "body.mass_kg=1.5:2.5", "servos.stall_torque_Nm=0.8:1.1"])
+    lin = so.linearise(p, base_values(p))
+    assert lin.keys == tuple(t.split("=")[0] for t in REFINED_KEYS)
+    assert lin.held == ("body.mass_kg", "servos.stall_torque_Nm")
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        values = [rng.uniform(v.lo, v.hi) for v in p.varies]
+        x = values[:len(REFINED_KEYS)]
+        held = base_values(p)[len(REFINED_KEYS):]
+        expected = so.leg_fields(p.candidate_model(x + held))
+        np.testing.assert_allclose(np.array(lin.fields(x)), expected, rtol=0, atol=1e-12)
+    # a mirrored key moves the front and rear mounts, not the middle ones
+    col = so.FIELDS.index("mount_x")
+    names = load_model(FREENOVE).leg_names
+    moved = {n: lin.slopes[1, i, col] for i, n in enumerate(names)}
+    assert moved == pytest.approx({"LF": 1e-3, "LM": 0.0, "LR": -1e-3, "RF": 1e-3, "RM": 0.0, "RR": -1e-3}, abs=1e-12)
+
+
+@pytest.mark.slow
+def test_the_refinement_raises_the_envelope_and_the_ordinary_scoring_confirms_it():
+    """From the base design, the femur's lower limit binding at the edge: the refined design
+    levels at least 2 deg more (the 3-DOF envelope by bisection with the levelling NLP says
+    so, not the refinement), its own prediction agrees with that to 0.05 deg, and no corner of
+    the box the sweep could have drawn levels more."""
+    from itertools import product
+
+    from hexopt.design import serial_optimise as so
+
+    p = problem(["linkage.femur_mm=80:100", "linkage.tibia_mm=100:120", "legs.femur_limits_deg[0]=-70:-50"],
+                headings=8)
+    start = evaluate(p, 0, base_values(p))
+    refined = so.refine(p, start)
+    assert refined["status"] == "Solve_Succeeded" and refined["valid"], refined["reasons"]
+    assert refined["refined_keys"] == [v.key for v in p.varies]
+    assert refined["envelope_min_deg"] > start["envelope_min_deg"] + 2.0
+    assert refined["predicted_min_deg"] == pytest.approx(refined["envelope_min_deg"], abs=0.05)
+    for v in p.varies:
+        assert v.lo <= refined["params"][v.key] <= v.hi
+    corners = [evaluate(p, k, list(c)) for k, c in enumerate(product(*[(v.lo, v.hi) for v in p.varies]))]
+    best_corner = max(r["envelope_min_deg"] for r in corners if r.get("valid"))
+    assert best_corner <= refined["envelope_min_deg"] + 0.02
