@@ -125,29 +125,33 @@ class Linearised:
         return out
 
 
+def _slope(problem: Problem, values: list, i: int, f0, h0):
+    """∂fields/∂(key i) per unit of the key, or None when the key is held (module doc)."""
+    vary = problem.varies[i]
+    step = STEP_SHARE * (vary.hi - vary.lo)
+    try:
+        sides = [problem.candidate_model(values[:i] + [values[i] + s] + values[i + 1:]) for s in (step, -step)]
+    except HexoptError:
+        return None  # a neighbour does not load
+    if any(not np.allclose(_held_fields(m), h0, rtol=0.0, atol=AFFINE_TOL) for m in sides):
+        return None  # it moves what the NLP holds fixed
+    plus, minus = (leg_fields(m) for m in sides)
+    if not np.allclose(plus - f0, f0 - minus, rtol=0.0, atol=AFFINE_TOL):
+        return None  # not affine
+    return (plus - minus) / (2 * step)
+
+
 def linearise(problem: Problem, values) -> Linearised:
     """:class:`Linearised` about the candidate ``values`` (one per varied key)."""
     values = [float(v) for v in values]
     base = problem.candidate_model(values)
     f0, h0 = leg_fields(base), _held_fields(base)
-    keys, slopes, held = [], [], []
-    for i, vary in enumerate(problem.varies):
-        step = STEP_SHARE * (vary.hi - vary.lo)
-        try:
-            sides = [problem.candidate_model(values[:i] + [values[i] + s] + values[i + 1:]) for s in (step, -step)]
-        except HexoptError:
-            held.append(vary.key)
-            continue
-        plus, minus = (leg_fields(m) for m in sides)
-        moves_held = any(not np.allclose(_held_fields(m), h0, rtol=0.0, atol=AFFINE_TOL) for m in sides)
-        if moves_held or not np.allclose(plus - f0, f0 - minus, rtol=0.0, atol=AFFINE_TOL) or step <= 0:
-            held.append(vary.key)
-            continue
-        keys.append(vary.key)
-        slopes.append((plus - minus) / (2 * step))
-    x0 = np.array([values[[v.key for v in problem.varies].index(k)] for k in keys], float)
-    shape = (0, *f0.shape)
-    return Linearised(tuple(keys), x0, f0, np.array(slopes) if slopes else np.zeros(shape), tuple(held))
+    slopes = [_slope(problem, values, i, f0, h0) for i in range(len(problem.varies))]
+    kept = [i for i, d in enumerate(slopes) if d is not None]
+    return Linearised(keys=tuple(problem.varies[i].key for i in kept),
+                      x0=np.array([values[i] for i in kept], float), fields0=f0,
+                      slopes=np.array([slopes[i] for i in kept]).reshape(len(kept), *f0.shape),
+                      held=tuple(problem.varies[i].key for i, d in enumerate(slopes) if d is None))
 
 
 @dataclass(frozen=True)
