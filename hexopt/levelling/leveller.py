@@ -37,11 +37,11 @@ COMMAND, DONE, GIVE_UP = "command", "done", "give_up"
 #: pose's predicted residual by tenths of a degree, and from the pose it commands the next
 #: measurement and solve often level the robot (docs/levelling.md, "At the edge of reach").
 EDGE_ATTEMPTS = 2
-#: Only a most level pose predicted to leave at most this much tilt is an attempt, rad: twice the
-#: largest miss of the calibrated model's prediction there measured on the twin as built (its
-#: most level pose predicted to leave 0.48°, the body truly left 0.93°); further beyond reach
-#: than that an attempt cannot reach the band.
-EDGE_MAX_RESIDUAL = math.radians(1.0)
+#: Only a most level pose predicted to leave at most this much tilt is an attempt, rad. On the
+#: twin as built the calibrated model's verdict at the first solve was off by up to 1.24° (80
+#: robots: a most level pose predicted to leave 1.24° on a slope the attempts then levelled into
+#: ±0.035°); 2° keeps a margin over that, and further beyond reach an attempt cannot reach a band.
+EDGE_MAX_RESIDUAL = math.radians(2.0)
 #: A most level pose that turns no joint further than this from the pose held is not commanded
 #: as an attempt: the robot stands there already, rad.
 EDGE_MIN_MOVE = math.radians(0.1)

@@ -233,3 +233,26 @@ def test_the_time_limit_gives_up_and_sends_nothing_more(model, tmp_path):
     assert len([e for e in events if e["event"] == "solve"]) == s.iterations
     with pytest.raises(ValueError, match="max_time_s"):
         RunnerConfig(max_time_s=0.0)
+
+
+def test_a_knee_a_step_from_its_limit_is_not_judged(model):
+    """At the edge of reach the most level pose holds the downhill knee at full extension: its
+    probe has one way only, which cannot tell a jam from a foot that just leaves the ground, so
+    it is logged as not judged and nothing is sent (judged on that one way, a healthy RF on the
+    twin as built turned the body 18 % of the prediction, its foot lifted off)."""
+    from types import SimpleNamespace
+
+    import hexopt.loop.probe as probe
+    from hexopt.robot.kinematics import full_extension_knee
+
+    events, sent = [], []
+    session = SimpleNamespace(model=model, recorder=SimpleNamespace(event=lambda *a: events.append(a)),
+                              commander=SimpleNamespace(command=lambda *a, **k: sent.append(a)), meter=None)
+    knees, hips = model.stance()
+    for i, name in enumerate(model.leg_names):
+        base = knees.copy()
+        base[i] = full_extension_knee(model, name)
+        events.clear()
+        assert probe._probe_knee(session, i, name, base, hips, tilted_up(5.0), None) == []
+        assert events == [("probe", f"{name}.knee within 2.0 deg of a limit: one way only, not judged")]
+    assert sent == []
