@@ -256,3 +256,26 @@ def test_a_knee_a_step_from_its_limit_is_not_judged(model):
         assert probe._probe_knee(session, i, name, base, hips, tilted_up(5.0), None) == []
         assert events == [("probe", f"{name}.knee within 2.0 deg of a limit: one way only, not judged")]
     assert sent == []
+
+
+def test_a_suspect_a_step_from_its_limit_is_judged_on_its_one_way(model):
+    """A knee whose commands left at least 1 deg of its turn missing (a jam through the first
+    correction) is judged on its one way: a body that does not turn is a verdict against it."""
+    from types import SimpleNamespace
+
+    import hexopt.loop.probe as probe
+    from hexopt.robot.kinematics import full_extension_knee
+
+    up0 = tilted_up(5.0)
+    sent = []
+    session = SimpleNamespace(model=model, recorder=SimpleNamespace(event=lambda *a: None),
+                              commander=SimpleNamespace(command=lambda *a, **k: sent.append(a)),
+                              meter=SimpleNamespace(settle=lambda *_: None,
+                                                    look=lambda *_: SimpleNamespace(up_body=up0, stderr_rad=1e-5)),
+                              config=SimpleNamespace(still_timeout=1.0))
+    knees, hips = model.stance()
+    base = knees.copy()
+    base[0] = full_extension_knee(model, model.leg_names[0])
+    tried = probe._probe_knee(session, 0, model.leg_names[0], base, hips, up0, None, suspect=True)
+    assert len(sent) == 1 and len(tried) == 1 and abs(tried[0][0]) == probe.PROBE_RAD
+    assert tried[0][3] == pytest.approx(0.0, abs=1e-9)  # the body did not turn at all
