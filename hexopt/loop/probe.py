@@ -7,7 +7,8 @@ foot moved up just leaves the ground: a working servo moves the body in one of t
 directions, a jammed one in neither). A knee within a step of one of its limits has one
 direction only, which cannot give that verdict: it is logged as not judged (at the edge of
 reach the most level pose holds the downhill knees at full extension), unless its own commands
-left at least :data:`ONE_WAY_SUSPECT_RAD` of its turn missing: then it is judged on its one way. The body's turn,
+left at least :data:`ONE_WAY_SUSPECT_RAD` of its turn missing: then it is judged on its one
+way. The body's turn,
 averaged over :data:`PROBE_SAMPLES` still samples once the sway after the move has died down
 (:data:`PROBE_SETTLE_RAD_S`), against the measurement the decision to give up was made on, is compared with the
 turn the model predicts for that knee alone (:func:`hexopt.levelling.sag_aim.predicted_up`,
@@ -78,8 +79,10 @@ SUSPECT_RAD = math.radians(0.1)
 
 #: A knee within a step of a limit is judged on its one way when its commands left at least
 #: this much of its turn missing, rad: the jam of a knee through a first correction leaves it
-#: more than 1° short (on the twin's servo-stall runs the largest shortfall was 1.2–2.7°), where
-#: a healthy knee's shortfalls, from its dead band and the model's error, stayed under 0.9°.
+#: more than 1° short (on the twin's servo-stall runs the largest shortfall was 1.2–2.7°). A
+#: healthy knee's shortfalls, from its dead band and the model's error, are mostly smaller;
+#: not where its foot bears little of the body at the envelope's edge, where five healthy runs
+#: of 1600 on the twin as built faulted so (docs/benchmarks.md, the 40 + 40 robots).
 ONE_WAY_SUSPECT_RAD = math.radians(1.0)
 
 
