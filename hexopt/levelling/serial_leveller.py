@@ -145,10 +145,6 @@ class SerialLeveller(BandRules):
                                   f"iteration {self.iterations}: {where}; at the edge of reach: the most "
                                   f"level pose leaves {math.degrees(result.residual_tilt):.3f} deg, inside "
                                   f"the {band} band; {margin}")
-        if not result.reachable and self.edge_attempt(joints, result.joints, result.residual_tilt):
-            return SerialDecision(COMMAND, result.joints, roll, pitch, self.iterations, result,
-                                  f"iteration {self.iterations}: {where}; {self.edge_reason(result.residual_tilt)}; "
-                                  f"{margin}")
         if not result.reachable:
             return SerialDecision(GIVE_UP, result.joints, roll, pitch, self.iterations, result,
                                   f"slope beyond reach: the most level pose leaves "

@@ -107,12 +107,11 @@ class RodLinkageMoves:
     def probe(self, suspicion, decision, up_body) -> tuple[list, str]:
         """Probe the knees before "beyond reach" (:func:`hexopt.loop.probe.probe_knees`):
         (the knees left unprobed, a note for the give-up row)."""
-        from hexopt.loop.probe import ONE_WAY_SUSPECT_RAD, probe_knees, probe_order
+        from hexopt.loop.probe import probe_knees, probe_order
 
         ses = self.session
         order = probe_order(suspicion, np.asarray(decision.knees, float) - ses.ledger.knees)
-        suspects = {i for i in order if suspicion[i] >= ONE_WAY_SUSPECT_RAD}
-        return probe_knees(ses, up_body, ses.now(), order, suspects), ""
+        return probe_knees(ses, up_body, ses.now(), order), ""
 
     def standing(self, up):
         """(inclination deg, yaw deg, stability margin mm) at the end

@@ -1,14 +1,10 @@
 """Before giving up as "beyond reach": does every knee still move the body? (docs/design.md §10.3)
 
-Each knee in turn is moved by :data:`PROBE_RAD` toward extension (every pulse checked like any
-command), the previous knee returning to its place in the same command; when the body did not
-follow, the other way too (a knee at its torque limit cannot push further down, and an unloaded
-foot moved up just leaves the ground: a working servo moves the body in one of the two
-directions, a jammed one in neither). A knee within a step of one of its limits has one
-direction only, which cannot give that verdict: it is logged as not judged (at the edge of
-reach the most level pose holds the downhill knees at full extension), unless its own commands
-left at least :data:`ONE_WAY_SUSPECT_RAD` of its turn missing: then it is judged on its one
-way. The body's turn,
+Each knee in turn is moved by :data:`PROBE_RAD` toward extension (or, at full extension, the
+other way; every pulse checked like any command), the previous knee returning to its place in
+the same command; when the body did not follow, the other way too (a knee at its torque limit
+cannot push further down, and an unloaded foot moved up just leaves the ground: a working servo
+moves the body in one of the two directions, a jammed one in neither). The body's turn,
 averaged over :data:`PROBE_SAMPLES` still samples once the sway after the move has died down
 (:data:`PROBE_SETTLE_RAD_S`), against the measurement the decision to give up was made on, is compared with the
 turn the model predicts for that knee alone (:func:`hexopt.levelling.sag_aim.predicted_up`,
@@ -77,15 +73,6 @@ GIVE_UP_RESERVE_S = 1.2
 SUSPECT_RAD = math.radians(0.1)
 
 
-#: A knee within a step of a limit is judged on its one way when its commands left at least
-#: this much of its turn missing, rad: the jam of a knee through a first correction leaves it
-#: more than 1° short (on the twin's servo-stall runs the largest shortfall was 1.2–2.7°). A
-#: healthy knee's shortfalls, from its dead band and the model's error, are mostly smaller;
-#: not where its foot bears little of the body at the envelope's edge, where five healthy runs
-#: of 1600 on the twin as built faulted so (docs/benchmarks.md, the 40 + 40 robots).
-ONE_WAY_SUSPECT_RAD = math.radians(1.0)
-
-
 def probe_order(suspicion, moves) -> list:
     """The knees to probe, first to last (leg indices): those whose commands left a turn
     missing (``suspicion``, rad: :func:`hexopt.levelling.response.missing_turns` summed over the
@@ -97,7 +84,7 @@ def probe_order(suspicion, moves) -> list:
     return suspects + rest
 
 
-def probe_knees(session, up_body, t_decided: float, order=None, suspects=()) -> list:
+def probe_knees(session, up_body, t_decided: float, order=None) -> list:
     """Probe every knee from the pose held (module doc).
 
     Parameters
@@ -111,9 +98,6 @@ def probe_knees(session, up_body, t_decided: float, order=None, suspects=()) -> 
     order : sequence of int, optional
         Which knees to probe first (leg indices; default the model's order): the give-up
         passes :func:`probe_order`.
-    suspects : collection of int
-        The knees whose commands left at least :data:`ONE_WAY_SUSPECT_RAD` of their turn
-        missing: one within a step of a limit is still judged, on its one way.
 
     Returns
     -------
@@ -142,7 +126,7 @@ def probe_knees(session, up_body, t_decided: float, order=None, suspects=()) -> 
             if t0 - t_decided + longest > GIVE_UP_BUDGET_S - GIVE_UP_RESERVE_S:
                 return [model.leg_names[j] for j in order[k:]]
             name = model.leg_names[i]
-            tried = _probe_knee(session, i, name, base, hips, up_body, sag, i in suspects)
+            tried = _probe_knee(session, i, name, base, hips, up_body, sag)
             longest = max(longest, session.now() - t0)
             if tried:
                 session.commander.command(base, hips, settle=False)
@@ -159,21 +143,14 @@ def probe_knees(session, up_body, t_decided: float, order=None, suspects=()) -> 
     return []
 
 
-def _probe_knee(session, i: int, name: str, base, hips, up0, sag, suspect: bool = False) -> list:
+def _probe_knee(session, i: int, name: str, base, hips, up0, sag) -> list:
     """Probe knee ``i`` (the other knees at ``base``): [] when the body followed it (or the
-    prediction is too small to judge, or it is within a step of a limit and not a ``suspect``),
-    else each try as (step rad, turn along rad, predicted rad, fraction)."""
+    prediction is too small to judge), else each try as (step rad, turn along rad, predicted
+    rad, fraction)."""
     model, meter = session.model, session.meter
     lo, hi = model.knee_limits(name)
     start = tilt_vector(up0)
     down = math.copysign(PROBE_RAD, full_extension_knee(model, name) - base[i])
-    if not suspect and not all(lo <= base[i] + step <= hi for step in (down, -down)):
-        # A verdict needs both ways (module doc); within a step of a limit only one is there,
-        # and it alone cannot tell a jam from a foot that just leaves the ground, unless the
-        # knee's own commands already left its turn missing.
-        session.recorder.event("probe", f"{name}.knee within {math.degrees(PROBE_RAD):.1f} deg of a limit: "
-                                        f"one way only, not judged")
-        return []
     tried = []
     for step in (down, -down):  # toward extension first, then the other way
         if not lo <= base[i] + step <= hi:

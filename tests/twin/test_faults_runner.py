@@ -389,20 +389,15 @@ def test_a_jammed_knee_found_by_probing_is_a_fault_naming_it(model, compiled, tm
 
 
 def test_beyond_reach_on_a_healthy_robot_probes_every_knee_and_gives_up(model, compiled, tmp_path):
-    """9.5 deg at yaw 45 is beyond the robot as drawn (1.5 deg past its edge): the most level
-    pose is commanded for the measurement to judge, then the run probes every knee — each one
-    judged moves the body, a knee left at full extension by the attempts is logged as not
-    judged — and gives up as beyond reach (exit 1), not a fault."""
+    """9.5 deg at yaw 45 is beyond the robot as drawn: every knee's probe moves the body, the
+    pose is back where it was, and the run gives up as beyond reach (exit 1), not a fault."""
     from hexopt.sim.level_run import run_on_twin
 
     log = tmp_path / "beyond.csv"
     run = run_on_twin(model, inclination=math.radians(9.5), yaw=math.radians(45.0), seed=0, ideal=True,
                       log_path=str(log))
     assert run.summary.outcome == "gave_up" and "beyond reach" in run.summary.message
-    assert any("beyond reach by the model" in r["detail"] for r in read_log(str(log)) if r["event"] == "solve")
     probes = _probe_rows(log)
     assert sorted({p["detail"].split()[0] for p in probes}) == sorted(f"{n}.knee" for n in model.leg_names)
-    judged = [p for p in probes if not p["detail"].endswith("not judged")]
-    assert 1 <= len(probes) - len(judged) <= 2 and len(judged) >= 4  # the downhill knees at a limit
-    fractions = [float(p["detail"].split("(")[-1].split("%")[0]) for p in judged]
+    fractions = [float(p["detail"].split("(")[-1].split("%")[0]) for p in probes]
     assert min(fractions) >= 30.0, fractions
