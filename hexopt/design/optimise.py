@@ -333,7 +333,12 @@ def verify_by_nlp(problem: Problem, row: dict, values) -> None:
         row["valid"] = False
 
 
+def best_valid(result, k: int) -> list[dict]:
+    """The ``k`` valid rows of ``result`` with the best envelope minimum, best first (what
+    ``--optimise K`` refines, on either leg kind)."""
+    return sorted((r for r in result.rows if r.get("valid")), key=lambda r: -r["envelope_min_deg"])[:k]
+
+
 def refine_best(problem: Problem, result, k: int) -> list[dict]:
     """:func:`refine` the ``k`` valid candidates with the best fixed-hip envelope."""
-    ranked = sorted((r for r in result.rows if r.get("valid")), key=lambda r: -r["envelope_min_deg"])[:k]
-    return [refine(problem, r) for r in ranked]
+    return [refine(problem, r) for r in best_valid(result, k)]

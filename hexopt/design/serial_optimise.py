@@ -141,10 +141,11 @@ def _slope(problem: Problem, values: list, i: int, f0, h0):
     return (plus - minus) / (2 * step)
 
 
-def linearise(problem: Problem, values) -> Linearised:
-    """:class:`Linearised` about the candidate ``values`` (one per varied key)."""
+def linearise(problem: Problem, values, base=None) -> Linearised:
+    """:class:`Linearised` about the candidate ``values`` (one per varied key); ``base``: its
+    model, when the caller has it already."""
     values = [float(v) for v in values]
-    base = problem.candidate_model(values)
+    base = problem.candidate_model(values) if base is None else base
     f0, h0 = leg_fields(base), _held_fields(base)
     slopes = [_slope(problem, values, i, f0, h0) for i in range(len(problem.varies))]
     kept = [i for i, d in enumerate(slopes) if d is not None]
@@ -281,11 +282,11 @@ def refine(problem: Problem, start: dict) -> dict:
     :func:`hexopt.design.evaluate.evaluate` scores it, with ``start`` (its index),
     ``predicted_min_deg`` (the NLP's own figure), ``status`` and ``refined_keys``."""
     values = [start["params"][v.key] for v in problem.varies]
-    lin = linearise(problem, values)
+    base = problem.candidate_model(values)
+    lin = linearise(problem, values, base)
     if not lin.keys:
         return {**start, "start": start["index"], "predicted_min_deg": start["envelope_min_deg"],
                 "status": "nothing to refine", "refined_keys": []}
-    base = problem.candidate_model(values)
     solver, n_yaw, (lbg, ubg) = build_nlp(problem, base, lin)
     x0 = _start(problem, base, lin, start)
     n_k = len(lin.keys)
@@ -306,5 +307,6 @@ def refine(problem: Problem, start: dict) -> dict:
 
 def refine_best(problem: Problem, result, k: int) -> list[dict]:
     """:func:`refine` the ``k`` valid candidates with the best feet-fixed envelope."""
-    ranked = sorted((r for r in result.rows if r.get("valid")), key=lambda r: -r["envelope_min_deg"])[:k]
-    return [refine(problem, r) for r in ranked]
+    from hexopt.design.optimise import best_valid
+
+    return [refine(problem, r) for r in best_valid(result, k)]
