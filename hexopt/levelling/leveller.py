@@ -31,6 +31,20 @@ if TYPE_CHECKING:
 Solve = Callable[["Model", np.ndarray, np.ndarray, np.ndarray], LevellingResult]
 
 COMMAND, DONE, GIVE_UP = "command", "done", "give_up"
+#: Most level poses a run commands when its solve finds the slope beyond reach by more than the
+#: band, before it gives up (:meth:`BandRules.edge_attempt`). The model's reach is only as good
+#: as its calibration: near the envelope's edge a knee offset fitted 2° off moves the most level
+#: pose's predicted residual by tenths of a degree, and from the pose it commands the next
+#: measurement and solve often level the robot (docs/levelling.md, "At the edge of reach").
+EDGE_ATTEMPTS = 2
+#: Only a most level pose predicted to leave at most this much tilt is an attempt, rad. On the
+#: twin as built the calibrated model's first verdict was off by up to 1.24° (80 robots: a most
+#: level pose predicted to leave 1.24° on a slope the attempts then levelled into ±0.035°); 2°
+#: keeps a margin over that, and further beyond reach an attempt cannot reach a band.
+EDGE_MAX_RESIDUAL = math.radians(2.0)
+#: A most level pose that turns no joint further than this from the pose held is not commanded
+#: as an attempt: the robot stands there already, rad.
+EDGE_MIN_MOVE = math.radians(0.1)
 
 
 @dataclass(frozen=True)
@@ -51,6 +65,10 @@ class Decision:
         The solver's result, when a solve was run.
     reason : str
         One line for the log.
+    edge : bool
+        A ``"command"`` of a most level pose the solve found beyond reach, for the measurement
+        to judge (:meth:`BandRules.edge_attempt`): the loop probes the joints before the first
+        one, and a poor response to one is the slope beyond reach, not a fault.
     """
 
     action: str
@@ -61,6 +79,7 @@ class Decision:
     iteration: int
     result: LevellingResult | None
     reason: str
+    edge: bool = False
 
 
 def _default_solve(model, knees, hips, up) -> LevellingResult:
@@ -95,10 +114,35 @@ class BandRules:
         self.max_iterations = max_iterations
         self.solve = solve
         self.iterations = 0
+        #: Most level poses commanded so far although the solve found them beyond reach.
+        self.edge_attempts = 0
 
     def reset(self) -> None:
         """Start a new levelling run."""
         self.iterations = 0
+        self.edge_attempts = 0
+
+    def edge_attempt(self, held, pose, residual: float) -> bool:
+        """Whether to command the most level pose ``pose`` of a solve that found the slope
+        beyond reach, leaving ``residual`` (rad), rather than give up (counted when so): while
+        fewer than :data:`EDGE_ATTEMPTS` were, an iteration is left for the solve after it, the
+        residual is at most :data:`EDGE_MAX_RESIDUAL`, and the pose turns some joint more than
+        :data:`EDGE_MIN_MOVE` from ``held`` (rad, any shape)."""
+        move = float(np.max(np.abs(np.asarray(pose, float) - np.asarray(held, float))))
+        if (self.edge_attempts >= EDGE_ATTEMPTS or self.iterations >= self.max_iterations
+                or residual > EDGE_MAX_RESIDUAL or move < EDGE_MIN_MOVE):
+            return False
+        self.edge_attempts += 1
+        return True
+
+    def end_attempts(self) -> None:
+        """No more edge attempts this run (the body did not follow one)."""
+        self.edge_attempts = EDGE_ATTEMPTS
+
+    def edge_reason(self, residual: float) -> str:
+        """The log's words for an edge attempt whose most level pose leaves ``residual`` (rad)."""
+        return (f"beyond reach by the model: the most level pose leaves {math.degrees(residual):.3f} deg, "
+                f"commanded for the measurement to judge (attempt {self.edge_attempts} of {EDGE_ATTEMPTS})")
 
     def in_band(self, up) -> tuple[bool, float, float]:
         """Whether ``up`` (body frame) is inside the band, and its paper (roll, pitch) in rad."""
@@ -187,6 +231,12 @@ class Leveller(BandRules):
                             f"iteration {self.iterations}: {where}, downhill {result.downhill}; at the "
                             f"edge of reach: the most level pose leaves "
                             f"{math.degrees(result.residual_tilt):.3f} deg, inside the {band} band")
+        if not result.reachable and self.edge_attempt(np.concatenate([knees, hips]),
+                                                      np.concatenate([result.knees, result.hips]),
+                                                      result.residual_tilt):
+            return Decision(COMMAND, result.knees, result.hips, roll, pitch, self.iterations, result,
+                            f"iteration {self.iterations}: {where}, downhill {result.downhill}; "
+                            + self.edge_reason(result.residual_tilt), edge=True)
         if not result.reachable:
             return Decision(GIVE_UP, result.knees, result.hips, roll, pitch, self.iterations, result,
                             f"slope beyond reach: the most level pose leaves "

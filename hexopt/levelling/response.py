@@ -49,7 +49,12 @@ DAMPING_MIN_SIGMAS = 4.0
 class BodyResponseError(HexoptError):
     """The body did not turn as the solve predicted after a command: a stalled, slipping or
     unpowered servo, a leg off the ground, or a calibration far off. The message gives the
-    expected and the measured tilt change."""
+    expected and the measured tilt change; ``predicted`` (rad) and ``fraction`` (of it
+    measured), when set, the same in numbers."""
+
+    def __init__(self, message: str, predicted: float | None = None, fraction: float | None = None):
+        super().__init__(message)
+        self.predicted, self.fraction = predicted, fraction
 
 
 def tilt_vector(up_body) -> np.ndarray:
@@ -138,7 +143,7 @@ def judge(expect: Expectation, up_after, stderr_after: float, *, damping: bool =
             f"{math.degrees(expect.residual):.2f} deg), the IMU measured {math.degrees(along):+.2f} deg "
             f"of it ({100 * along / size:.0f} %; tilt now "
             f"{math.degrees(float(np.linalg.norm(after))):.2f} deg): a stalled or unpowered servo, "
-            f"a leg that slipped or lost the ground, or a calibration far off")
+            f"a leg that slipped or lost the ground, or a calibration far off", size, along / size)
     return out
 
 

@@ -56,6 +56,8 @@ class SerialDecision:
         The solve (body rotation and position, residual tilt, margins), when one was run.
     reason : str
         One line for the log.
+    edge : bool
+        An edge attempt (:class:`~hexopt.levelling.leveller.Decision`'s ``edge``).
     """
 
     action: str
@@ -65,6 +67,7 @@ class SerialDecision:
     iteration: int
     result: "sp.SerialLevellingResult | None"
     reason: str
+    edge: bool = False
 
 
 def _default_solve(model, joints, up, target_up) -> "sp.SerialLevellingResult":
@@ -145,6 +148,10 @@ class SerialLeveller(BandRules):
                                   f"iteration {self.iterations}: {where}; at the edge of reach: the most "
                                   f"level pose leaves {math.degrees(result.residual_tilt):.3f} deg, inside "
                                   f"the {band} band; {margin}")
+        if not result.reachable and self.edge_attempt(joints, result.joints, result.residual_tilt):
+            return SerialDecision(COMMAND, result.joints, roll, pitch, self.iterations, result,
+                                  f"iteration {self.iterations}: {where}; {self.edge_reason(result.residual_tilt)}; "
+                                  f"{margin}", edge=True)
         if not result.reachable:
             return SerialDecision(GIVE_UP, result.joints, roll, pitch, self.iterations, result,
                                   f"slope beyond reach: the most level pose leaves "

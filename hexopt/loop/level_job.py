@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from hexopt.levelling.leveller import COMMAND, DONE, GIVE_UP
-from hexopt.levelling.response import Expectation, Response, judge
+from hexopt.levelling.response import BodyResponseError, Expectation, Response, judge
 from hexopt.loop.hold_job import HoldJob
 from hexopt.robot.tilt import tilt_angle
 
@@ -30,14 +30,24 @@ class ResponseTracker:
         self.ledger, self.damping = ledger, damping
         self.expect: Expectation | None = None
         self.response = Response()
+        self.edge = False  # the pending command is at the edge of reach (:meth:`check`)
+        #: Why the body did not follow the last command at the edge of reach (the judgement's words), until read.
+        self.edge_short: str | None = None
 
-    def expect_turn(self, up_before, residual: float, stderr_before: float) -> None:
-        """A command predicted to leave ``residual`` rad of tilt from ``up_before`` is sent."""
+    def expect_turn(self, up_before, residual: float, stderr_before: float, edge: bool = False) -> None:
+        """A command predicted to leave ``residual`` rad of tilt from ``up_before`` is sent
+        (``edge``: at the edge of reach, once the run made an edge attempt,
+        :attr:`hexopt.levelling.leveller.Decision.edge`)."""
         self.expect = Expectation(np.asarray(up_before, float), float(residual), stderr_before,
                                   self.ledger.version)
+        self.edge = edge
 
     def check(self, up_after, stderr_after: float) -> None:
-        """Judge the pending command on this measurement (the leveller's frame).
+        """Judge the pending command on this measurement (the leveller's frame). A command at
+        the edge of reach (sent once the run made an edge attempt) the body did not follow is no
+        fault — the joints were probed just before the first attempt, and at the edge a foot
+        can leave the ground or land again — but the slope beyond reach: :attr:`edge_short`
+        says why.
 
         Raises
         ------
@@ -46,7 +56,14 @@ class ResponseTracker:
         expect, self.expect = self.expect, None
         if expect is None or expect.pose_version != self.ledger.version:
             return
-        verdict = judge(expect, up_after, stderr_after, damping=self.damping)
+        try:
+            verdict = judge(expect, up_after, stderr_after, damping=self.damping)
+        except BodyResponseError as exc:
+            if not self.edge:
+                raise
+            self.edge_short = (f"the body turned {100 * exc.fraction:.0f} % of the "
+                               f"{math.degrees(exc.predicted):.2f} deg predicted")
+            return
         if verdict is not None:
             self.response = verdict
 
@@ -69,6 +86,10 @@ class LevelJob:
         #: Each knee's missing turn over the run's commands, rad (:func:`missing_turns`): the
         #: give-up probes the likeliest jammed knees first.
         self.suspicion = np.zeros(len(session.model.leg_names))
+        #: (the joints left unprobed, a note) once the joints were probed this run: before the
+        #: first edge attempt or the give-up beyond reach, whichever comes first.
+        self.probed: tuple[list, str] | None = None
+        self.edge_note = ""  # for the next solve or give-up row: :meth:`_edge_verdict`
         self._move = None  # (pose held, up before: body frame, ledger version) of the last command
 
     def iterations(self) -> int:
@@ -88,6 +109,7 @@ class LevelJob:
             est = m.est
             self._weigh(session, m)
             self.tracker.check(est.up_body, est.stderr_rad)
+            self._edge_verdict()
             decision = self._within_time(session, self.moves.decide(self.leveller, est.up_body))
             roll, pitch = frame.absolute(decision.roll, decision.pitch)  # the band's: from the target
             s.final_roll_deg, s.final_pitch_deg = math.degrees(roll), math.degrees(pitch)
@@ -105,6 +127,8 @@ class LevelJob:
                 self._give_up(session, decision, m, roll, pitch)
                 return
             assert decision.action == COMMAND
+            if decision.edge:
+                self._probe(session, decision, m)
             self._correct(session, decision, m, roll, pitch)
 
     def _within_time(self, session, decision):
@@ -128,9 +152,10 @@ class LevelJob:
         session.recorder.iteration = decision.iteration
         k = self.tracker.response.damping
         residual = k * decision.result.residual_tilt + (1 - k) * tilt_angle(est.up_body)
-        session.recorder.event("solve", decision.reason + decision.result.note + self.tracker.response.note,
-                               roll, pitch)
-        self.tracker.expect_turn(est.up_body, residual, est.stderr_rad)
+        edge, self.edge_note = self.edge_note, ""
+        session.recorder.event("solve", decision.reason + decision.result.note + self.tracker.response.note
+                               + edge, roll, pitch)
+        self.tracker.expect_turn(est.up_body, residual, est.stderr_rad, edge=self.leveller.edge_attempts > 0)
         self._move = (self.moves.snapshot(), m.up_body, led.version)
         # a ground turning under a still body is "still"
         self.moves.correct(decision, k, m.window_rate)
@@ -142,16 +167,33 @@ class LevelJob:
             return  # no command since the last measurement, or a re-sync: the pose changed
         self.suspicion += self.moves.missing(move[0], move[1], m.up_body)
 
+    def _edge_verdict(self) -> None:
+        """A command the body did not follow after an edge attempt ends the attempts: the slope
+        is beyond reach unless the next solve reaches it; its row (solve or give-up) says so."""
+        short, self.tracker.edge_short = self.tracker.edge_short, None
+        if short is not None:
+            self.leveller.end_attempts()
+            self.edge_note = (f"; at the edge of reach the body did not follow the last command ({short}): "
+                              f"no more edge attempts")
+
+    def _probe(self, session, decision, m) -> None:
+        """Is every joint still moving the body? Asked once a run, from the pose where the
+        slope was first found beyond reach (:meth:`moves.probe`); a knee that does not move
+        is a fault (BodyResponseError)."""
+        if self.probed is not None or not session.config.probe_on_give_up or decision.result is None:
+            return
+        self.tracker.expect = None
+        self.probed = self.moves.probe(self.suspicion, decision, session.frame.from_target(m.est.up_body))
+
     def _give_up(self, session, decision, m, roll: float, pitch: float) -> None:
-        """Beyond reach (every knee probed first) or the iteration limit: say so and hold the
-        most level reachable pose."""
+        """Beyond reach (every joint probed first, unless before an edge attempt) or the
+        iteration limit: say so and hold the most level reachable pose."""
         s, est, frame = session.summary, m.est, session.frame
-        unprobed, probe_note = [], ""
-        if session.config.probe_on_give_up and decision.result is not None:
-            self.tracker.expect = None  # is every knee still moving the body?
-            unprobed, probe_note = self.moves.probe(self.suspicion, decision, frame.from_target(est.up_body))
+        self._probe(session, decision, m)
+        unprobed, probe_note = (self.probed if decision.result is not None else None) or ([], "")
         s.outcome, s.message = "gave_up", decision.reason + frame.note()
         note = "" if decision.result is None else decision.result.note + probe_note
+        note, self.edge_note = note + self.edge_note, ""
         if unprobed:
             note += (f"; {self.moves.PROBED} {', '.join(unprobed)} not probed: the give-up's "
                      f"{self.moves.BUDGET_S:g} s are spent")
@@ -159,10 +201,12 @@ class LevelJob:
         if not self.moves.has_pose(decision):
             return
         session.recorder.iteration = decision.iteration
-        self.tracker.expect_turn(est.up_body, decision.result.residual_tilt, est.stderr_rad)
+        self.tracker.expect_turn(est.up_body, decision.result.residual_tilt, est.stderr_rad,
+                                 edge=self.leveller.edge_attempts > 0)
         self.moves.move_to(decision)
         est = self.measure(session).est
         self.tracker.check(est.up_body, est.stderr_rad)
+        self.tracker.edge_short = None  # the run has given up already
         roll, pitch = frame.absolute(*self.leveller.in_band(est.up_body)[1:])
         s.final_roll_deg, s.final_pitch_deg = math.degrees(roll), math.degrees(pitch)
 

@@ -25,8 +25,9 @@ def gids(ax, gid):
 
 
 def test_level_on_the_twin_plots_its_probes_outcome_and_truth(tmp_path, monkeypatch):
-    """``hexopt level --sim --plot`` on the default robot (it gives up after probing every
-    knee its give-up budget allows): the figure gets the run's summary and the twin's truth."""
+    """``hexopt level --sim --plot`` on the default robot (beyond its reach: it probes the knees
+    its give-up budget allows, makes its two edge attempts and gives up): the figure gets the
+    run's summary and the twin's truth."""
     pytest.importorskip("mujoco")
     import hexopt.plotting.trace as trace
     from hexopt.cli import main
@@ -39,9 +40,9 @@ def test_level_on_the_twin_plots_its_probes_outcome_and_truth(tmp_path, monkeypa
     s = json.loads((tmp_path / "s.json").read_text())
     fig = figures[0]
     title = fig._suptitle.get_text()
-    assert (f"gave up after 1 iteration and 3 knee probes: {s['residual_tilt_deg']:.3f} deg of tilt left "
+    assert (f"gave up after 3 iterations and 3 knee probes: {s['residual_tilt_deg']:.3f} deg of tilt left "
             f"(true tilt {s['true_tilt_deg']:.3f} deg, twin)") in title
     for ax in fig.axes:
-        assert len(gids(ax, "probe")) == 3 and len(gids(ax, "command")) == 1
+        assert len(gids(ax, "probe")) == 3 and len(gids(ax, "command")) == 3
         (truth,) = gids(ax, "truth")
         assert len(truth.get_xdata()) > 500  # every 10 ms of the ~5.6 s run

@@ -156,3 +156,52 @@ def test_solver_failure_on_a_reachable_target_is_a_fault(model):
     plant = ToyPlant(model, math.radians(5.0), 0.0)
     with pytest.raises(hexopt.SolverError):
         Leveller(model, solve=failing).step(plant.measure(), plant.knees, plant.hips)
+
+
+class WiderPlant(ToyPlant):
+    """A plant whose knees follow the command plus their offsets past the model's limits: a
+    robot whose calibration puts its limits where they are not, so that its true reach differs
+    from the model's."""
+
+    def actual(self, knees):
+        return np.asarray(knees) + self.offsets
+
+
+def _edge(model, yaw_deg: float) -> float:
+    from hexopt.levelling.envelope import envelope
+
+    return float(envelope(model, [math.radians(yaw_deg)]).max_inclination[0])
+
+
+def test_just_beyond_the_models_reach_the_measurement_judges_the_most_level_pose(model, monkeypatch):
+    """0.3 deg beyond the model's edge at 45 deg on a robot whose knees extend 1 deg further
+    than the model believes: the most level pose (predicted 0.31 deg from level) is commanded,
+    and the robot ends inside the band; the same robot given up at once without the attempt."""
+    import hexopt.levelling.leveller as lv
+
+    def level(attempts):
+        monkeypatch.setattr(lv, "EDGE_ATTEMPTS", attempts)
+        plant = WiderPlant(model, _edge(model, 45.0) + math.radians(0.3), math.radians(45.0),
+                           offsets=np.radians([-1.0] * 6))
+        leveller = Leveller(model, tolerance=math.radians(0.3))
+        first = leveller.step(plant.measure(), plant.knees, plant.hips)
+        plant.apply(first.knees, first.hips)
+        return first, run(leveller, plant)
+
+    first, last = level(2)
+    assert first.action == COMMAND and not first.result.reachable
+    assert math.radians(0.3) < first.result.residual_tilt <= lv.EDGE_MAX_RESIDUAL
+    assert "beyond reach by the model" in first.reason and "attempt 1 of 2" in first.reason
+    assert last.action == DONE
+    first, last = level(0)
+    assert first.action == GIVE_UP and "slope beyond reach" in first.reason
+
+
+def test_an_attempt_from_the_most_level_pose_itself_gives_up(model):
+    """On the model's own robot the attempt lands where predicted; the solve from there finds
+    the same pose, which moves nothing: beyond reach, after one attempt."""
+    plant = ToyPlant(model, _edge(model, 45.0) + math.radians(0.5), math.radians(45.0))
+    leveller = Leveller(model, tolerance=math.radians(0.3))
+    d = run(leveller, plant)
+    assert d.action == GIVE_UP and d.reason.startswith("slope beyond reach")
+    assert leveller.edge_attempts == 1 and d.iteration == 2 and plant.commands == 2

@@ -148,3 +148,21 @@ def test_bad_input_is_named(freenove):
     q[2, 1] = 2.0
     with pytest.raises(ValueError, match="LR femur"):
         SerialLeveller(freenove).step(_up(5.0), q)
+
+
+def test_just_beyond_reach_the_most_level_pose_is_an_attempt(freenove):
+    """Half a degree beyond the reach along the 35 deg test's azimuth: the most level pose is
+    commanded for the measurement to judge. On a robot that lands where predicted, the solve
+    from each attempt's pose reaches further than the one from the stance did (the default
+    solve turns the body about the feet's centroid along the geodesic): in band after the two
+    attempts and one command at the edge."""
+    q0 = _stance(freenove)
+    far = SerialLeveller(freenove).step(_up(35.0), q0).result
+    lev = SerialLeveller(freenove, band=Band(0.3 * DEG))
+    d = lev.step(_up(35.0 - math.degrees(far.residual_tilt) + 0.5), q0)
+    assert d.action == COMMAND and not d.result.reachable and lev.edge_attempts == 1
+    assert 0.3 * DEG < d.result.residual_tilt <= 1.0 * DEG
+    assert "beyond reach by the model" in d.reason and "attempt 1 of 2" in d.reason
+    while d.action == COMMAND:
+        d = lev.step(d.result.achieved_up, d.joints)  # the robot landed where predicted
+    assert d.action == DONE and lev.edge_attempts == 2 and lev.iterations == 3

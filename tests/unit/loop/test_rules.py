@@ -233,3 +233,45 @@ def test_the_time_limit_gives_up_and_sends_nothing_more(model, tmp_path):
     assert len([e for e in events if e["event"] == "solve"]) == s.iterations
     with pytest.raises(ValueError, match="max_time_s"):
         RunnerConfig(max_time_s=0.0)
+
+
+def _edge_deg(model, azimuth_deg: float) -> float:
+    """The steepest tilt toward ``azimuth_deg`` the closed form levels from the stance, deg."""
+    from hexopt.levelling.closed_form import solve_levelling_closed_form
+
+    knees, hips = model.stance()
+    lo, hi = 1.0, 20.0
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        reach = solve_levelling_closed_form(model, knees, hips, tilted_up(mid, azimuth_deg)).reachable
+        lo, hi = (mid, hi) if reach else (lo, mid)
+    return lo
+
+
+def test_just_beyond_reach_the_knees_are_probed_once_before_the_edge_attempt(model, tmp_path):
+    """0.5 deg beyond the reach of a plant that moves as the model says: the knees are probed
+    from the pose the slope was found beyond reach in, before the most level pose is commanded
+    as an edge attempt; the attempt lands where predicted, the solve from there moves nothing,
+    and the give-up probes nothing more."""
+    s, _, events, _ = _run(model, tilted_up(_edge_deg(model, 100.0) + 0.5, 100.0), tmp_path)
+    kinds = [e["event"] for e in events]
+    first = next(i for i, e in enumerate(events) if e["event"] == "solve")
+    assert "beyond reach by the model" in events[first]["detail"], events[first]["detail"]
+    assert kinds.count("probe") == 6 and all(k != "probe" for k in kinds[first:])
+    assert s.outcome == "gave_up" and s.message.startswith("slope beyond reach"), s.message
+    assert s.iterations == 2 and kinds.count("solve") == 1
+
+
+def test_at_the_edge_a_command_the_body_does_not_follow_is_beyond_reach_not_a_fault(model, tmp_path):
+    """A plant that turns 40 % of every predicted turn (its probes pass: 30 % is enough) just
+    beyond reach: the edge attempt and the commands after it fall short by more than the
+    response check allows, which ends the attempts — no fault, the run gives up; on a slope
+    within reach the same plant's first command is a fault."""
+    s, _, events, _ = _run(model, tilted_up(_edge_deg(model, 100.0) + 0.5, 100.0), tmp_path, gain=0.4)
+    assert s.outcome == "gave_up", s.message
+    notes = [e["detail"] for e in events if e["event"] in ("solve", "give_up")
+             and "the body did not follow the last command (the body turned 40 % of" in e["detail"]]
+    assert notes and "): no more edge attempts" in notes[0]
+    assert sum("beyond reach by the model" in e["detail"] for e in events if e["event"] == "solve") == 1
+    s, _, _, _ = _run(model, tilted_up(4.0, 100.0), tmp_path, gain=0.4)
+    assert s.outcome == "fault" and "did not respond as commanded" in s.message
