@@ -15,8 +15,10 @@ tests/docs/test_test_layout.py checks that every test file lives in one of these
 
 from __future__ import annotations
 
+import atexit
 import math
 import os
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -51,7 +53,9 @@ for _helpers in (DATA / "golden", TESTS / "unit" / "loop", TESTS):
 # one per pytest-xdist worker — not the machine's /run/lock: two workers' robot-path tests on
 # the same emulated bus number, or a process another run left behind, would otherwise hold each
 # other's lock ("the robot is in use"). A test that checks the locks sets its own directory.
+# Removed when the session ends: every test run would otherwise leave one behind in /tmp.
 os.environ["HEXOPT_LOCK_DIR"] = tempfile.mkdtemp(prefix=f"hexopt-locks-{os.environ.get('PYTEST_XDIST_WORKER', 'main')}-")
+atexit.register(shutil.rmtree, os.environ["HEXOPT_LOCK_DIR"], ignore_errors=True)
 
 
 def layer_of(path) -> str | None:
