@@ -1,12 +1,10 @@
 """Before giving up as "beyond reach": does every knee still move the body? (docs/design.md §10.3)
 
-Each knee in turn is moved by :data:`PROBE_RAD` toward extension (every pulse checked like any
-command), the previous knee returning to its place in the same command; when the body did not
-follow, the other way too (a knee at its torque limit cannot push further down, and an unloaded
-foot moved up just leaves the ground: a working servo moves the body in one of the two
-directions, a jammed one in neither). A knee within a step of one of its limits has one way
-only, which cannot give that verdict: it is logged as not judged (where the slope is found
-beyond reach the downhill knees often stand at full extension). The body's turn,
+Each knee in turn is moved by :data:`PROBE_RAD` toward extension (or, at full extension, the
+other way; every pulse checked like any command), the previous knee returning to its place in
+the same command; when the body did not follow, the other way too (a knee at its torque limit
+cannot push further down, and an unloaded foot moved up just leaves the ground: a working servo
+moves the body in one of the two directions, a jammed one in neither). The body's turn,
 averaged over :data:`PROBE_SAMPLES` still samples once the sway after the move has died down
 (:data:`PROBE_SETTLE_RAD_S`), against the measurement the decision to give up was made on, is compared with the
 turn the model predicts for that knee alone (:func:`hexopt.levelling.sag_aim.predicted_up`,
@@ -147,20 +145,16 @@ def probe_knees(session, up_body, t_decided: float, order=None) -> list:
 
 def _probe_knee(session, i: int, name: str, base, hips, up0, sag) -> list:
     """Probe knee ``i`` (the other knees at ``base``): [] when the body followed it (or the
-    prediction is too small to judge, or it is within a step of a limit), else each try as
-    (step rad, turn along rad, predicted rad, fraction)."""
+    prediction is too small to judge), else each try as (step rad, turn along rad, predicted
+    rad, fraction)."""
     model, meter = session.model, session.meter
     lo, hi = model.knee_limits(name)
     start = tilt_vector(up0)
     down = math.copysign(PROBE_RAD, full_extension_knee(model, name) - base[i])
-    if not all(lo <= base[i] + step <= hi for step in (down, -down)):
-        # A verdict needs both ways (module doc); within a step of a limit only one is there,
-        # and it alone cannot tell a jam from a foot that just leaves the ground.
-        session.recorder.event("probe", f"{name}.knee within {math.degrees(PROBE_RAD):.1f} deg of a limit: "
-                                        f"one way only, not judged")
-        return []
     tried = []
     for step in (down, -down):  # toward extension first, then the other way
+        if not lo <= base[i] + step <= hi:
+            continue
         probe = base.copy()
         probe[i] += step
         predicted = tilt_vector(sag_aim.predicted_up(model, base, hips, probe, hips, up0, sag)) - start

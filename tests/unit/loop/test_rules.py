@@ -275,26 +275,3 @@ def test_at_the_edge_a_command_the_body_does_not_follow_is_beyond_reach_not_a_fa
     assert sum("beyond reach by the model" in e["detail"] for e in events if e["event"] == "solve") == 1
     s, _, _, _ = _run(model, tilted_up(4.0, 100.0), tmp_path, gain=0.4)
     assert s.outcome == "fault" and "did not respond as commanded" in s.message
-
-
-def test_a_knee_a_step_from_its_limit_is_not_judged(model):
-    """Where the slope is found beyond reach a downhill knee often stands at full extension: its
-    probe has one way only, which cannot tell a jam from a foot that just leaves the ground, so
-    it is logged as not judged and nothing is sent (judged on that one way, a healthy LR on the
-    twin as built turned the body 6 % of the prediction, its foot lifted off)."""
-    from types import SimpleNamespace
-
-    import hexopt.loop.probe as probe
-    from hexopt.robot.kinematics import full_extension_knee
-
-    events, sent = [], []
-    session = SimpleNamespace(model=model, recorder=SimpleNamespace(event=lambda *a: events.append(a)),
-                              commander=SimpleNamespace(command=lambda *a, **k: sent.append(a)), meter=None)
-    knees, hips = model.stance()
-    for i, name in enumerate(model.leg_names):
-        base = knees.copy()
-        base[i] = full_extension_knee(model, name)
-        events.clear()
-        assert probe._probe_knee(session, i, name, base, hips, tilted_up(5.0), None) == []
-        assert events == [("probe", f"{name}.knee within 2.0 deg of a limit: one way only, not judged")]
-    assert sent == []
