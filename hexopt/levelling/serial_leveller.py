@@ -150,8 +150,8 @@ class SerialLeveller(BandRules):
                                   f"the {band} band; {margin}")
         if not result.reachable and self.edge_attempt(joints, result.joints, result.residual_tilt):
             return SerialDecision(COMMAND, result.joints, roll, pitch, self.iterations, result,
-                                  f"iteration {self.iterations}: {where}; {self.edge_reason(result.residual_tilt)}; "
-                                  f"{margin}", edge=True)
+                                  f"iteration {self.iterations}: {where}; "
+                                  f"{self.edge_reason(result.residual_tilt)}; {margin}", edge=True)
         if not result.reachable:
             return SerialDecision(GIVE_UP, result.joints, roll, pitch, self.iterations, result,
                                   f"slope beyond reach: the most level pose leaves "

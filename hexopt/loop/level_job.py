@@ -31,7 +31,8 @@ class ResponseTracker:
         self.expect: Expectation | None = None
         self.response = Response()
         self.edge = False  # the pending command is at the edge of reach (:meth:`check`)
-        #: Why the body did not follow the last command at the edge of reach (the judgement's words), until read.
+        #: Why the body did not follow the last command at the edge of reach (the judgement's
+        #: words), until the level job reads it.
         self.edge_short: str | None = None
 
     def expect_turn(self, up_before, residual: float, stderr_before: float, edge: bool = False) -> None:
