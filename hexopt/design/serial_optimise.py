@@ -43,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hexopt.design.evaluate import Problem, evaluate
+from hexopt.design.optimise import best_valid
 from hexopt.errors import HexoptError
 from hexopt.levelling import serial_problem as sp
 from hexopt.robot import serial_leg as sl
@@ -307,6 +308,4 @@ def refine(problem: Problem, start: dict) -> dict:
 
 def refine_best(problem: Problem, result, k: int) -> list[dict]:
     """:func:`refine` the ``k`` valid candidates with the best feet-fixed envelope."""
-    from hexopt.design.optimise import best_valid
-
     return [refine(problem, r) for r in best_valid(result, k)]

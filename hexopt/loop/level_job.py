@@ -31,9 +31,6 @@ class ResponseTracker:
         self.expect: Expectation | None = None
         self.response = Response()
         self.edge = False  # the pending command is at the edge of reach (:meth:`check`)
-        #: Why the body did not follow the last command at the edge of reach (the judgement's
-        #: words), until the level job reads it.
-        self.edge_short: str | None = None
 
     def expect_turn(self, up_before, residual: float, stderr_before: float, edge: bool = False) -> None:
         """A command predicted to leave ``residual`` rad of tilt from ``up_before`` is sent
@@ -43,12 +40,16 @@ class ResponseTracker:
                                   self.ledger.version)
         self.edge = edge
 
-    def check(self, up_after, stderr_after: float) -> None:
+    def check(self, up_after, stderr_after: float) -> str | None:
         """Judge the pending command on this measurement (the leveller's frame). A command at
         the edge of reach (sent once the run made an edge attempt) the body did not follow is no
         fault — the joints were probed just before the first attempt, and at the edge a foot
-        can leave the ground or land again — but the slope beyond reach: :attr:`edge_short`
-        says why.
+        can leave the ground or land again — but the slope beyond reach.
+
+        Returns
+        -------
+        str or None
+            For such a command, how far the body followed it (words for the log); else None.
 
         Raises
         ------
@@ -56,17 +57,17 @@ class ResponseTracker:
         """
         expect, self.expect = self.expect, None
         if expect is None or expect.pose_version != self.ledger.version:
-            return
+            return None
         try:
             verdict = judge(expect, up_after, stderr_after, damping=self.damping)
         except BodyResponseError as exc:
             if not self.edge:
                 raise
-            self.edge_short = (f"the body turned {100 * exc.fraction:.0f} % of the "
-                               f"{math.degrees(exc.predicted):.2f} deg predicted")
-            return
+            return (f"the body turned {100 * exc.fraction:.0f} % of the "
+                    f"{math.degrees(exc.predicted):.2f} deg predicted")
         if verdict is not None:
             self.response = verdict
+        return None
 
 
 class LevelJob:
@@ -109,8 +110,7 @@ class LevelJob:
             m = self.measure(session)
             est = m.est
             self._weigh(session, m)
-            self.tracker.check(est.up_body, est.stderr_rad)
-            self._edge_verdict()
+            self._edge_verdict(self.tracker.check(est.up_body, est.stderr_rad))
             decision = self._within_time(session, self.moves.decide(self.leveller, est.up_body))
             roll, pitch = frame.absolute(decision.roll, decision.pitch)  # the band's: from the target
             s.final_roll_deg, s.final_pitch_deg = math.degrees(roll), math.degrees(pitch)
@@ -153,9 +153,9 @@ class LevelJob:
         session.recorder.iteration = decision.iteration
         k = self.tracker.response.damping
         residual = k * decision.result.residual_tilt + (1 - k) * tilt_angle(est.up_body)
-        edge, self.edge_note = self.edge_note, ""
+        edge_note, self.edge_note = self.edge_note, ""
         session.recorder.event("solve", decision.reason + decision.result.note + self.tracker.response.note
-                               + edge, roll, pitch)
+                               + edge_note, roll, pitch)
         self.tracker.expect_turn(est.up_body, residual, est.stderr_rad, edge=self.leveller.edge_attempts > 0)
         self._move = (self.moves.snapshot(), m.up_body, led.version)
         # a ground turning under a still body is "still"
@@ -168,10 +168,10 @@ class LevelJob:
             return  # no command since the last measurement, or a re-sync: the pose changed
         self.suspicion += self.moves.missing(move[0], move[1], m.up_body)
 
-    def _edge_verdict(self) -> None:
-        """A command the body did not follow after an edge attempt ends the attempts: the slope
-        is beyond reach unless the next solve reaches it; its row (solve or give-up) says so."""
-        short, self.tracker.edge_short = self.tracker.edge_short, None
+    def _edge_verdict(self, short: str | None) -> None:
+        """A command the body did not follow after an edge attempt (``short``: how far it did,
+        :meth:`ResponseTracker.check`) ends the attempts: the slope is beyond reach unless the
+        next solve reaches it; its row (solve or give-up) says so."""
         if short is not None:
             self.leveller.end_attempts()
             self.edge_note = (f"; at the edge of reach the body did not follow the last command ({short}): "
@@ -206,8 +206,7 @@ class LevelJob:
                                  edge=self.leveller.edge_attempts > 0)
         self.moves.move_to(decision)
         est = self.measure(session).est
-        self.tracker.check(est.up_body, est.stderr_rad)
-        self.tracker.edge_short = None  # the run has given up already
+        self.tracker.check(est.up_body, est.stderr_rad)  # the run has given up: a short move ends nothing
         roll, pitch = frame.absolute(*self.leveller.in_band(est.up_body)[1:])
         s.final_roll_deg, s.final_pitch_deg = math.degrees(roll), math.degrees(pitch)
 
