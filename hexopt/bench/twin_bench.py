@@ -9,7 +9,9 @@ of ``hexopt level --sim``) and, with ``--ideal``, *as drawn* — and each band (
 ±0.035°, the paper's), it runs the full loop (twin, emulated MPU-6050 and Maestro behind the
 real drivers, compiled solver) once per yaw and build seed, and prints the success rate,
 iterations, simulated time to band and the twin's true final tilt (medians and maxima over the
-runs that succeeded; the true tilt also over all runs), the foot slip and the wall time.
+runs that succeeded; the true tilt also over all runs), the foot slip and the wall time, and
+how far the first correction turned the body (:mod:`hexopt.bench.first_turn`: what decides a
+run in one iteration).
 Run seed = the yaw's index, so every robot meets the same noise. A ±0.3° run has the runner's
 5 commands; a ±0.035° run as many as fit in the paper's 20 s of robot time
 (:data:`BAND_LIMITS`). These are figures, not tests:
@@ -33,7 +35,10 @@ JSON: ``slope_deg, method, yaws_deg, build_seeds, build_families, bands`` (the a
 statistics per band — ``success_rate``, ``one_iteration_rate``, ``beyond_reach`` (give-ups whose
 solve found the slope beyond reach) and ``beyond_true_reach`` (those of them the oracle
 :func:`beyond_true_reach` confirms from the twin's truth: correct give-ups; the rest are
-failures), iterations, times, true tilts (median, ``_p95``, max) — each with its ``runs``) and ``robots`` (``{"as built": {"build_seeds",
+failures), iterations, times, true tilts (median, ``_p95``, max), the first correction
+(``first_turn_runs``, ``first_turn_median``, ``_p05``, ``_p95``, ``first_turn_across_deg_rms``;
+in each run ``first_turn`` and ``first_turn_across_deg``, None without a measured first
+command) — each with its ``runs``) and ``robots`` (``{"as built": {"build_seeds",
 "bands"}, "as drawn": {"bands"}}``). With ``--fault`` also ``faults`` (the names), each
 band's and each robot's ``counts`` (:func:`count_outcomes`) and in each run ``message``,
 ``fault_source``, ``probes`` (knee or femur probes logged), ``unprobed`` (the knees or
@@ -51,6 +56,7 @@ import sys
 
 import numpy as np
 
+from hexopt.bench import first_turn as ft
 from hexopt.bench.twin_job import (AS_BUILT, AS_DRAWN, CALIBRATED, STANDARD, TwinJob, calibrate_builds,
                                    with_calibration_text)
 from hexopt.robot.leg_kinds import ROD_LINKAGE_2DOF
@@ -139,6 +145,7 @@ class _ProbeEvents:
 
 def _one_run(job: TwinJob) -> dict:
     """One levelling run (a sweep's task)."""
+    from hexopt.record import RunLog
     from hexopt.runner import RunnerConfig
     from hexopt.sim.level_run import run_on_twin
 
@@ -146,17 +153,12 @@ def _one_run(job: TwinJob) -> dict:
     iterations, seconds = BAND_LIMITS.get(job.band_deg, (5, None))
     cfg = RunnerConfig(tolerance=math.radians(job.band_deg), method=job.method, max_iterations=iterations,
                        max_time_s=seconds)
-    if not job.faults:
-        run = run_on_twin(model, config=cfg, **job.twin_args(cal))
-    else:
-        from hexopt.record import RunLog
-
-        events = _ProbeEvents()
-        log = RunLog(None, model.leg_names, sinks=[events])
-        try:
-            run = run_on_twin(model, config=cfg, faults=job.faults, log=log, **job.twin_args(cal))
-        finally:
-            log.close()
+    events, first = _ProbeEvents(), ft.FirstMove()
+    log = RunLog(None, model.leg_names, sinks=[events, first])
+    try:
+        run = run_on_twin(model, config=cfg, faults=job.faults, log=log, **job.twin_args(cal))
+    finally:
+        log.close()
     s = run.summary
     row = {"yaw_deg": round(math.degrees(job.yaw), 3), "build_seed": job.build_seed,
            "build_family": None if job.build_seed is None else job.build_family, "seed": job.seed,
@@ -164,7 +166,7 @@ def _one_run(job: TwinJob) -> dict:
            "success": s.success, "outcome": s.outcome, "iterations": s.iterations,
            "time_to_band_s": s.time_to_band_s, "true_tilt_deg": run.true_tilt_deg,
            "max_foot_slip_mm": s.max_foot_slip_mm, "solve_ms_median": s.solve_ms_median,
-           "wall_s": run.wall_s, "beyond_reach": beyond_reach(s.outcome, s.message)}
+           "wall_s": run.wall_s, "beyond_reach": beyond_reach(s.outcome, s.message), **first.figures()}
     if row["beyond_reach"] and job.build_seed is not None and model.leg_kind == ROD_LINKAGE_2DOF:
         row["beyond_true_reach"] = beyond_true_reach(model, job, run)
     if job.faults:
@@ -297,6 +299,7 @@ def _stats(rows: list[dict]) -> dict:
         "max_foot_slip_mm_median": med("max_foot_slip_mm", rows), "max_foot_slip_mm_max": mx("max_foot_slip_mm", rows),
         "solve_ms_median": med("solve_ms_median", rows),
         "wall_s_median": med("wall_s", rows), "wall_s_max": mx("wall_s", rows),
+        **ft.summarise(rows),
         "outcomes": outcomes,
         "runs": rows,
     }
@@ -453,6 +456,9 @@ def format_table(result: dict) -> str:
                          f"{pair('true_tilt_deg_all_median', 'true_tilt_deg_all_max', '{:.2f}'):>12} "
                          f"{pair('max_foot_slip_mm_median', 'max_foot_slip_mm_max', '{:.1f}'):>16} "
                          f"{pair('wall_s_median', 'wall_s_max'):>15}")
+    first = ft.format_table(robots)
+    if first:
+        lines += ["", first]
     if result.get("faults"):
         lines += ["", format_outcomes(result)]
     return "\n".join(lines)

@@ -26,6 +26,10 @@ def test_reduced_bench_has_the_three_robots(tmp_path):
             assert len(band["runs"]) == 1 and band["success_rate"] in (0.0, 1.0)
     calibrated = doc["robots"]["as built calibrated"]["bands"]["0.3"]["runs"][0]
     assert calibrated["calibration"] == doc["calibrations"]["0"]
+    # the first correction, read from the run's own log rows: most of the 7.6 deg taken away
+    # (readings before and after the command mixed up, or a later one taken, would give ~0)
+    assert 0.8 < calibrated["first_turn"] < 1.2 and abs(calibrated["first_turn_across_deg"]) < 1.0
+    assert "first correction" in p.stdout
     assert doc["bands"] == doc["robots"]["as built"]["bands"]  # the existing key, as before
     assert "faults" not in doc and "outcomes with --fault" not in p.stdout  # no --fault: as before
     assert all("counts" not in b and "message" not in b["runs"][0]
