@@ -138,7 +138,8 @@ def serial_solver_for(model: "Model", method: str, *, build_dir: str | Path | No
       :func:`hexopt.compiled.serial_runtime.load`; a missing or stale build is a
       RuntimeLibraryError before anything moves, as the 2-DOF path's). Where the C does not
       level it raises SolverError (no CasADi on the robot): the leveller then falls back on
-      the closed form's most level pose;
+      the NumPy search with the body moved (its level pose where it meets every row of the
+      NLP, else its most level pose: :meth:`hexopt.levelling.serial_leveller.SerialLeveller._solve`);
     - ``ipopt``, ``sqp``: :func:`hexopt.levelling.serial_nlp.solve_serial` (CasADi);
     - ``closed_form``: :func:`hexopt.levelling.serial_closed_form.solve_serial_closed_form`
       (NumPy).

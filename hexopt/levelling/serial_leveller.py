@@ -27,11 +27,14 @@ from hexopt.errors import SolverError
 from hexopt.levelling.band import Band
 from hexopt.levelling.leveller import COMMAND, GIVE_UP, BandRules
 from hexopt.levelling.serial_closed_form import closed_form_pose
-from hexopt.levelling.serial_reach import closed_form_moved
+from hexopt.levelling.serial_reach import broken_row, closed_form_moved
 from hexopt.levelling import serial_problem as sp
 
 if TYPE_CHECKING:
     from hexopt.robot.model import Model
+
+#: How a fallback result's ``solver_status`` names the failure it stands in for.
+FALLBACK_MARK = "the solver failed"
 
 #: ``solve(model, joints, up, target_up) -> SerialLevellingResult`` (up and target_up in the
 #: body frame; target_up None: level).
@@ -112,17 +115,25 @@ class SerialLeveller(BandRules):
         return self.frame.from_target(up), np.asarray(self.frame.up_body, float)
 
     def _solve(self, joints, up) -> "sp.SerialLevellingResult":
-        """The run's solve; a solver failure falls back on :func:`closed_form_moved` when the
-        closed form about the centroid cannot reach the target (re-raised otherwise)."""
+        """The run's solve; a solver failure (the compiled level phase's KKT check, say, which
+        the robot cannot answer with CasADi) falls back on :func:`closed_form_moved`, NumPy:
+        its level pose when it meets every row of the NLP (:func:`broken_row`; a SolverError
+        naming the row otherwise), its most level pose when the target is beyond the closed
+        form's reach (the failure re-raised where the closed form about the centroid reaches
+        the target but the search found no level pose)."""
         up_body, target = self._body(up)
         try:
             return self.solve(self.model, joints, up_body, target)
         except SolverError as exc:
             problem = sp.make_problem(self.model, joints, up_body, target)
-            if closed_form_pose(self.model, problem).feasible:
-                raise  # a solver failure on a target the closed form reaches is a real fault
             result = closed_form_moved(self.model, problem)
-            return dataclasses.replace(result, solver_status=f"{result.solver_status} (the solver failed: {exc})")
+            if result.reachable:
+                broken = broken_row(self.model, problem, result)
+                if broken is not None:
+                    raise SolverError(f"{exc}; the NumPy search's level pose {broken}") from exc
+            elif closed_form_pose(self.model, problem).feasible:
+                raise
+            return dataclasses.replace(result, solver_status=f"{result.solver_status} ({FALLBACK_MARK}: {exc})")
 
     def step(self, up, joints) -> SerialDecision:
         """The next action for gravity-up ``up`` (the leveller's frame) and the joints held,
@@ -143,6 +154,8 @@ class SerialLeveller(BandRules):
         result = self._solve(np.asarray(joints, float), up)
         self.iterations += 1
         margin = f"smallest joint margin {100 * max(result.min_margin, 0.0):.1f} % of its range"
+        if result.reachable and FALLBACK_MARK in result.solver_status:
+            margin += f"; {result.solver_status}"  # said where it is commanded: the log's solve row
         if not result.reachable and result.residual_tilt <= self.band.tolerance:
             return SerialDecision(COMMAND, result.joints, roll, pitch, self.iterations, result,
                                   f"iteration {self.iterations}: {where}; at the edge of reach: the most "

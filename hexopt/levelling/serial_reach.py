@@ -12,8 +12,8 @@ plane (the NLP's clearance rows), by Nelder–Mead from the centroid's position.
 :func:`level_moved` answers the target attitude; :func:`most_level_moved` bisects the fraction
 of the turn from the attitude now onto the target, the search at every step (the 2-DOF closed
 form's most level pose along the geodesic, :func:`hexopt.levelling.closed_form.solve_levelling_closed_form`,
-with the body's position searched too). The NLP's torque and stability constraints are not
-searched: the result reports them for the caller to check.
+with the body's position searched too). The NLP's load, torque and stability constraints are
+not searched: the result reports them, and :func:`broken_row` checks a pose against every row.
 """
 
 from __future__ import annotations
@@ -160,6 +160,38 @@ def most_level_moved(model: "Model", problem: "sp.SerialProblem"):
             hi = mid
     return _result(model, problem, v_lo, best[0], best[1],
                    f"closed form along the geodesic, the body moved ({lo:.4f} of the turn)")
+
+
+#: Slack of :func:`broken_row`'s checks, in each row's own unit (m, N·m, or a fraction): the
+#: search's poses are exact to rounding, so this only absorbs that.
+ROW_SLACK = 1e-9
+
+
+def broken_row(model: "Model", problem: "sp.SerialProblem", result) -> str | None:
+    """The first of the levelling NLP's rows (:func:`hexopt.levelling.serial_nlp.level_constraints`:
+    joint limits, loads, femur and tibia torques, stability margin, clearance) that ``result``
+    (a :class:`~hexopt.levelling.serial_problem.SerialLevellingResult` of this search, whose
+    feet stand where they stood by construction) breaks, in words naming the leg and joint or the
+    figure; None when it meets them all. The search maximises the joints' and the clearance's
+    margins but not the others: a pose it finds must pass this before it is commanded."""
+    if result.min_margin < -ROW_SLACK:
+        return f"leaves a joint {-100 * result.min_margin:.1f} % of its range outside its limits"
+    if result.clearance < problem.min_clearance - ROW_SLACK:
+        return (f"holds the body {1000 * result.clearance:.1f} mm over the feet's plane (at least "
+                f"{1000 * problem.min_clearance:.1f})")
+    if result.stability_margin < model.min_stability_margin - ROW_SLACK:
+        return (f"leaves a stability margin of {1000 * result.stability_margin:.1f} mm (at least "
+                f"{1000 * model.min_stability_margin:.1f})")
+    for leg, load in zip(model.leg_names, result.loads):
+        if load < -ROW_SLACK:
+            return f"pulls {leg}'s foot ({load:.2f} N)"
+    limit = sp.torque_limit(model)
+    for leg, torques in zip(model.leg_names, result.torques):
+        for joint in sp.TORQUE_JOINTS:
+            tau = float(torques[model.joint_names.index(joint)])
+            if abs(tau) > limit + ROW_SLACK:
+                return f"loads {leg}.{joint} with {abs(tau):.2f} N·m (at most {limit:.2f})"
+    return None
 
 
 def closed_form_moved(model: "Model", problem: "sp.SerialProblem"):

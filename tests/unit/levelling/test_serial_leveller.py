@@ -5,6 +5,7 @@ attitude; and the closed form's most level pose along the geodesic against the N
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -14,10 +15,12 @@ from conftest import ROOT
 from hexopt.errors import SolverError
 from hexopt.levelling.band import Band
 from hexopt.levelling.frame import target_frame
+from hexopt.levelling import serial_problem as sp
 from hexopt.levelling.leveller import COMMAND, DONE, GIVE_UP
 from hexopt.levelling.serial_closed_form import solve_serial_closed_form
 from hexopt.levelling.serial_leveller import SerialLeveller
 from hexopt.levelling.serial_path import feet_of
+from hexopt.levelling.serial_reach import broken_row
 from hexopt.robot import tilt
 from hexopt.robot.model import load_model
 
@@ -105,15 +108,47 @@ def test_at_the_edge_of_reach_a_most_level_pose_inside_the_band_is_a_command(fre
     assert "at the edge of reach" in d.reason
 
 
-def test_a_failed_solve_falls_back_beyond_reach_and_is_a_fault_within_it(freenove):
-    def failing(*_):
-        raise SolverError("stalled")
+def _failing(*_):
+    raise SolverError("stalled")
 
-    lev = SerialLeveller(freenove, solve=failing)
+
+def test_a_failed_solve_falls_back_beyond_reach_and_within_it(freenove):
+    """Beyond reach the give-up holds the NumPy search's most level pose; within reach (the
+    compiled level phase failing its KKT check on a slope the robot can level, say) the
+    decision commands the search's level pose, which meets every row of the NLP, the feet
+    kept."""
+    lev = SerialLeveller(freenove, solve=_failing)
     d = lev.step(_up(35.0), _stance(freenove))
     assert d.action == GIVE_UP and "the solver failed: stalled" in d.result.solver_status
-    with pytest.raises(SolverError, match="stalled"):
-        lev.step(_up(5.0), _stance(freenove))
+    q0 = _stance(freenove)
+    d = lev.step(_up(5.0), q0)
+    assert d.action == COMMAND and d.result.reachable and "the solver failed: stalled" in d.result.solver_status
+    assert "closed form, the body moved (the solver failed: stalled)" in d.reason  # the log's solve row
+    assert _kept(freenove, q0, d.result) < 1e-9
+    problem = sp.make_problem(freenove, q0, _up(5.0))
+    assert broken_row(freenove, problem, d.result) is None
+    pytest.importorskip("casadi")
+    from hexopt.levelling.serial_nlp import level_constraints
+
+    # every row of the NLP at the commanded pose, evaluated by the NLP's own expressions
+    x = np.zeros(sp.N_X)
+    x[sp.X_Q], x[sp.X_T] = d.result.joints.ravel(), d.result.body_position
+    x[sp.X_S] = max(d.result.min_margin, 0.0)
+    g, lbg, ubg = (np.array(v, float) for v in level_constraints(freenove, x, problem.parameters(0.0, 1.0)))
+    assert np.all(g >= lbg - 1e-8) and np.all(g <= ubg + 1e-8)
+
+
+@pytest.mark.parametrize("change, words", [
+    ({"min_stability_margin": 0.5}, "stability margin"),
+    ({"max_knee_load_fraction": 0.01}, r"N·m \(at most"),
+])
+def test_a_fallback_pose_that_breaks_a_row_is_a_fault_naming_it(freenove, change, words):
+    """A model whose NLP rows the search's level pose cannot meet (a 0.5 m stability margin;
+    servos allowed 1 % of their stall torque): the failed solve is a SolverError naming the
+    row, never a command."""
+    model = dataclasses.replace(freenove, **change)
+    with pytest.raises(SolverError, match=f"stalled; the NumPy search's level pose .*{words}"):
+        SerialLeveller(model, solve=_failing).step(_up(5.0), _stance(model))
 
 
 def test_the_compiled_decision_agrees_with_the_closed_form_on_the_attitude(freenove_build):
