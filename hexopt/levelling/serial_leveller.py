@@ -33,9 +33,6 @@ from hexopt.levelling import serial_problem as sp
 if TYPE_CHECKING:
     from hexopt.robot.model import Model
 
-#: How a fallback result's ``solver_status`` names the failure it stands in for.
-FALLBACK_MARK = "the solver failed"
-
 #: ``solve(model, joints, up, target_up) -> SerialLevellingResult`` (up and target_up in the
 #: body frame; target_up None: level).
 SerialSolve = Callable[["Model", np.ndarray, np.ndarray, object], "sp.SerialLevellingResult"]
@@ -114,8 +111,9 @@ class SerialLeveller(BandRules):
             return np.asarray(up, float), None
         return self.frame.from_target(up), np.asarray(self.frame.up_body, float)
 
-    def _solve(self, joints, up) -> "sp.SerialLevellingResult":
-        """The run's solve; a solver failure (the compiled level phase's KKT check, say, which
+    def _solve(self, joints, up) -> tuple["sp.SerialLevellingResult", str]:
+        """The run's solve and, for a level pose the fallback found, a note for the solve row
+        ("" otherwise); a solver failure (the compiled level phase's KKT check, say, which
         the robot cannot answer with CasADi) falls back on :func:`closed_form_moved`, NumPy:
         its level pose when it meets every row of the NLP (:func:`broken_row`; a SolverError
         naming the row otherwise), its most level pose when the target is beyond the closed
@@ -123,7 +121,7 @@ class SerialLeveller(BandRules):
         the target but the search found no level pose)."""
         up_body, target = self._body(up)
         try:
-            return self.solve(self.model, joints, up_body, target)
+            return self.solve(self.model, joints, up_body, target), ""
         except SolverError as exc:
             problem = sp.make_problem(self.model, joints, up_body, target)
             result = closed_form_moved(self.model, problem)
@@ -133,7 +131,8 @@ class SerialLeveller(BandRules):
                     raise SolverError(f"{exc}; the NumPy search's level pose {broken}") from exc
             elif closed_form_pose(self.model, problem).feasible:
                 raise
-            return dataclasses.replace(result, solver_status=f"{result.solver_status} ({FALLBACK_MARK}: {exc})")
+            result = dataclasses.replace(result, solver_status=f"{result.solver_status} (the solver failed: {exc})")
+            return result, f"; {result.solver_status}" if result.reachable else ""
 
     def step(self, up, joints) -> SerialDecision:
         """The next action for gravity-up ``up`` (the leveller's frame) and the joints held,
@@ -151,11 +150,9 @@ class SerialLeveller(BandRules):
         if action is not None:
             return SerialDecision(action, None, roll, pitch, self.iterations, None, reason)
         band = self.band.describe()
-        result = self._solve(np.asarray(joints, float), up)
+        result, fallback = self._solve(np.asarray(joints, float), up)
         self.iterations += 1
-        margin = f"smallest joint margin {100 * max(result.min_margin, 0.0):.1f} % of its range"
-        if result.reachable and FALLBACK_MARK in result.solver_status:
-            margin += f"; {result.solver_status}"  # said where it is commanded: the log's solve row
+        margin = f"smallest joint margin {100 * max(result.min_margin, 0.0):.1f} % of its range{fallback}"
         if not result.reachable and result.residual_tilt <= self.band.tolerance:
             return SerialDecision(COMMAND, result.joints, roll, pitch, self.iterations, result,
                                   f"iteration {self.iterations}: {where}; at the edge of reach: the most "

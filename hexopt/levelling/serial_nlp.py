@@ -40,6 +40,7 @@ import numpy as np
 
 from hexopt.errors import SolverError
 from hexopt.levelling import serial_problem as sp
+from hexopt.levelling.serial_problem import level_constraints  # noqa: F401 - the NLP's rows, public here too
 from hexopt.levelling.serial_closed_form import closed_form_pose
 
 if TYPE_CHECKING:
@@ -91,31 +92,6 @@ class SerialNlp:
         return {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
 
 
-def level_constraints(model: "Model", x, p) -> tuple[list, list, list]:
-    """(g, lbg, ubg) as lists, in the module doc's order: every constraint of a levelling
-    solve, for decision ``x`` and parameters ``p`` (floats or symbols; the design refinement
-    of :mod:`hexopt.design.serial_optimise` builds them on a symbolic design)."""
-    pose = sp.pose_expr(model, x, p)
-    s = x[sp.X_S]
-    loads = sp.loads_expr(model, pose)
-    torques = sp.torques_expr(model, pose, loads)
-    limit = sp.torque_limit(model)
-    share = sp.robot_weight(model) / sp.N_LEGS  # loads scaled by the even share: O(1) rows
-    cols = [model.joint_names.index(j) for j in sp.TORQUE_JOINTS]
-    blocks = [
-        (sp.feet_residual_expr(model, pose), 0.0, 0.0),
-        ([m - s for m in sp.margins_expr(model, pose)], 0.0, math.inf),
-        ([f / share for f in loads], 0.0, math.inf),
-        ([tau[j] / limit for tau in torques for j in cols], -1.0, 1.0),
-        (sp.stability_expr(model, pose), model.min_stability_margin, math.inf),
-        ([h - p[sp.P_CLEARANCE] for h in sp.clearance_expr(model, pose, p)], 0.0, math.inf),
-    ]
-    g, lbg, ubg = [], [], []
-    for rows, lo, hi in blocks:
-        g.extend(rows)
-        lbg.extend([lo] * len(rows))
-        ubg.extend([hi] * len(rows))
-    return g, lbg, ubg
 
 
 def _bounds(model: "Model") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

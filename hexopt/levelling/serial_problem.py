@@ -303,6 +303,42 @@ def stability_expr(model: "Model", pose: Pose) -> list:
     return out
 
 
+def level_blocks(model: "Model", x, p) -> list[tuple[str, list, float, float]]:
+    """Every constraint of a levelling solve, for decision ``x`` and parameters ``p`` (floats
+    or symbols), as ``(name, rows, lower, upper)`` blocks in the NLP's order: ``feet`` (the
+    feet where they stand, m), ``margins`` (each joint's two normalised limit margins less
+    ``s``), ``loads`` (each foot's, over the even share of the weight), ``torques`` (each
+    femur's and tibia's over :func:`torque_limit`), ``stability`` (m) and ``clearance`` (m over
+    the least). One definition for the NLP (:func:`level_constraints`) and for the NumPy
+    search's check (:func:`hexopt.levelling.serial_reach.broken_row`)."""
+    pose = pose_expr(model, x, p)
+    s = x[X_S]
+    loads = loads_expr(model, pose)
+    torques = torques_expr(model, pose, loads)
+    limit = torque_limit(model)
+    share = robot_weight(model) / N_LEGS  # loads scaled by the even share: O(1) rows
+    cols = [model.joint_names.index(j) for j in TORQUE_JOINTS]
+    return [
+        ("feet", feet_residual_expr(model, pose), 0.0, 0.0),
+        ("margins", [m - s for m in margins_expr(model, pose)], 0.0, math.inf),
+        ("loads", [f / share for f in loads], 0.0, math.inf),
+        ("torques", [tau[j] / limit for tau in torques for j in cols], -1.0, 1.0),
+        ("stability", stability_expr(model, pose), model.min_stability_margin, math.inf),
+        ("clearance", [h - p[P_CLEARANCE] for h in clearance_expr(model, pose, p)], 0.0, math.inf),
+    ]
+
+
+def level_constraints(model: "Model", x, p) -> tuple[list, list, list]:
+    """(g, lbg, ubg) as lists: :func:`level_blocks` end to end (the design refinement of
+    :mod:`hexopt.design.serial_optimise` builds them on a symbolic design)."""
+    g, lbg, ubg = [], [], []
+    for _, rows, lo, hi in level_blocks(model, x, p):
+        g.extend(rows)
+        lbg.extend([lo] * len(rows))
+        ubg.extend([hi] * len(rows))
+    return g, lbg, ubg
+
+
 def body_corners(model: "Model") -> list:
     """The four corners of the body box's underside, body frame, m (the box centred on the
     body origin, ``[body] size_mm``)."""

@@ -162,36 +162,49 @@ def most_level_moved(model: "Model", problem: "sp.SerialProblem"):
                    f"closed form along the geodesic, the body moved ({lo:.4f} of the turn)")
 
 
-#: Slack of :func:`broken_row`'s checks, in each row's own unit (m, N·m, or a fraction): the
+#: Slack of :func:`broken_row`'s checks, in each row's own unit (m, or a fraction): the
 #: search's poses are exact to rounding, so this only absorbs that.
 ROW_SLACK = 1e-9
 
 
 def broken_row(model: "Model", problem: "sp.SerialProblem", result) -> str | None:
-    """The first of the levelling NLP's rows (:func:`hexopt.levelling.serial_nlp.level_constraints`:
-    joint limits, loads, femur and tibia torques, stability margin, clearance) that ``result``
-    (a :class:`~hexopt.levelling.serial_problem.SerialLevellingResult` of this search, whose
-    feet stand where they stood by construction) breaks, in words naming the leg and joint or the
-    figure; None when it meets them all. The search maximises the joints' and the clearance's
-    margins but not the others: a pose it finds must pass this before it is commanded."""
-    if result.min_margin < -ROW_SLACK:
-        return f"leaves a joint {-100 * result.min_margin:.1f} % of its range outside its limits"
-    if result.clearance < problem.min_clearance - ROW_SLACK:
-        return (f"holds the body {1000 * result.clearance:.1f} mm over the feet's plane (at least "
-                f"{1000 * problem.min_clearance:.1f})")
-    if result.stability_margin < model.min_stability_margin - ROW_SLACK:
-        return (f"leaves a stability margin of {1000 * result.stability_margin:.1f} mm (at least "
-                f"{1000 * model.min_stability_margin:.1f})")
-    for leg, load in zip(model.leg_names, result.loads):
-        if load < -ROW_SLACK:
-            return f"pulls {leg}'s foot ({load:.2f} N)"
-    limit = sp.torque_limit(model)
-    for leg, torques in zip(model.leg_names, result.torques):
-        for joint in sp.TORQUE_JOINTS:
-            tau = float(torques[model.joint_names.index(joint)])
-            if abs(tau) > limit + ROW_SLACK:
-                return f"loads {leg}.{joint} with {abs(tau):.2f} N·m (at most {limit:.2f})"
+    """The first row of the levelling NLP (:func:`hexopt.levelling.serial_problem.level_blocks`:
+    the feet where they stand, joint limits, loads, femur and tibia torques, stability margin,
+    clearance) that ``result`` (a :class:`~hexopt.levelling.serial_problem.SerialLevellingResult`
+    of this search) breaks, in words naming the leg and joint or the figure; None when it meets
+    them all. The search maximises the joints' and the clearance's margins but not the others:
+    a pose it finds must pass this before it is commanded."""
+    x = np.zeros(sp.N_X)
+    x[sp.X_Q], x[sp.X_T] = result.joints.ravel(), result.body_position
+    x[sp.X_W] = sp.gnomonic(problem.target_up, result.achieved_up)
+    for name, rows, lo, hi in sp.level_blocks(model, x, problem.parameters(0.0, 0.0)):
+        for i, g in enumerate(float(v) for v in rows):
+            if g < lo - ROW_SLACK or g > hi + ROW_SLACK:
+                return _row_words(model, problem, name, i, g)
     return None
+
+
+def _row_words(model: "Model", problem: "sp.SerialProblem", block: str, i: int, g: float) -> str:
+    """What row ``i`` of :func:`~hexopt.levelling.serial_problem.level_blocks`' ``block``, at
+    value ``g``, says is wrong."""
+    legs = model.leg_names
+    if block == "feet":
+        return f"moves {legs[i // 3]}'s foot {1000 * abs(g):.2f} mm from where it stands"
+    if block == "margins":
+        return (f"leaves {legs[i // 6]}.{model.joint_names[i % 6 // 2]} {-100 * g:.1f} % of its range "
+                f"outside its limits")
+    if block == "loads":
+        return f"pulls {legs[i]}'s foot ({g:.2f} of its even share of the weight)"
+    if block == "torques":
+        limit = sp.torque_limit(model)
+        joint = sp.TORQUE_JOINTS[i % len(sp.TORQUE_JOINTS)]
+        return (f"loads {legs[i // len(sp.TORQUE_JOINTS)]}.{joint} with {abs(g) * limit:.2f} N·m "
+                f"(at most {limit:.2f})")
+    if block == "stability":
+        return (f"leaves a stability margin of {1000 * g:.1f} mm (at least "
+                f"{1000 * model.min_stability_margin:.1f})")
+    return (f"holds the body {1000 * (g + problem.min_clearance):.1f} mm over the feet's plane (at least "
+            f"{1000 * problem.min_clearance:.1f})")
 
 
 def closed_form_moved(model: "Model", problem: "sp.SerialProblem"):
