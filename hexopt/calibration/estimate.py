@@ -38,10 +38,11 @@ METHOD = ("reversal at two headings with the body on a stand, then on the feet o
           "from each measurement's die temperature")
 #: The 3-DOF robot's :data:`METHOD` (:func:`method_of`).
 SERIAL_METHOD = ("reversal at two headings with the body on a stand, then on the feet with the body raised, "
-                 "lowered, tilted and shifted over them and each leg lifted in turn; nonlinear least squares "
-                 "on the model's serial kinematics with compliant joints, the feet's height and the femurs' "
-                 "and tibias' lengths, the plate's tilt and the accelerometer's tilt sensitivity; the level "
-                 "reference's temperature coefficient from each measurement's die temperature")
+                 "lowered, tilted and shifted over them and each leg lifted in turn, each foot lifted and "
+                 "set down again after every move; nonlinear least squares on the model's serial "
+                 "kinematics with compliant joints, the feet's height and the femurs' and tibias' lengths, "
+                 "the plate's tilt and the accelerometer's tilt sensitivity; the level reference's "
+                 "temperature coefficient from each measurement's die temperature")
 #: The 3-DOF robot's :data:`METHOD` on PCA9685 boards, whose clocks the fit finds: no leg lifted
 #: to be measured on five feet, every foot set down anew after each move
 #: (:class:`hexopt.calibration.procedure._SerialPoses`).

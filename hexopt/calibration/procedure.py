@@ -415,14 +415,17 @@ class _SerialPoses:
         self.joints = sp.stance_joints(cal.model)  # held now; the robot starts at its stance
         self.at = (np.eye(3), np.zeros(3))         # the body now, in the stance's frame
         self.lifted = None                         # the leg in the air now, if any
-        #: Re-seat the feet after each body move (:meth:`_reseat`): on PCA9685 boards, whose
-        #: clocks, until calibrated, turn every joint on a board by up to 9° (5 % of a 1750 µs
-        #: neutral pulse), so the joints' real moves differ from the plan's and the feet,
-        #: held by friction, are dragged 1-2 mm at each move; the strain tilts the body in a
-        #: way the measurement model (feet where the joints put them) does not describe.
-        from hexopt.calibration.observation import clock_boards
-
-        self.reseat = bool(clock_boards(cal.model))
+        #: Re-seat the feet after each body move (:meth:`_reseat`), on every 3-DOF robot: the
+        #: feet are held by friction while the body moves over them, and whatever moves a foot
+        #: against the floor during the move leaves a strain in the legs that tilts the body in
+        #: a way the measurement model (feet where the joints put them) does not describe. On
+        #: PCA9685 boards the clocks, until calibrated, turn every joint on a board by up to 9°
+        #: (5 % of a 1750 µs neutral pulse) and drag the feet 1-2 mm at each move; on any
+        #: servos the sag changes as the body's weight moves from leg to leg along the path
+        #: (docs/calibration.md, "3-DOF legs": without re-seating the fitted femur gains and
+        #: tilt sensitivity come out 3 % low together, and the calibrated robot turns 3 % past
+        #: level).
+        self.reseat = True
 
     @staticmethod
     def plan(limits) -> list:
