@@ -74,3 +74,28 @@ def test_with_it_the_robot_as_built_levels_truly(calibrated, tmp_path):
     assert out["calibrated"]["outcome"] == "done" and out["calibrated"]["iterations"] <= 2
     assert out["calibrated"]["true_tilt_deg"] < 0.45  # the target, by the twin's truth
     assert out["uncalibrated"]["true_tilt_deg"] > 2 * out["calibrated"]["true_tilt_deg"]
+
+
+def test_loaded_servos_leave_the_gains_and_tilt_sensitivity_unbiased(monkeypatch):
+    """A robot built exactly as drawn but for servos that give under load (the twin's torque
+    servos, proportional band and dead band; every other figure perfect): the fit's femur and
+    tibia gains and the accelerometer's tilt sensitivity are the truth (1, 1, 0) within 1 %.
+    Without the feet set down anew after each body move, the strain the feet keep from the
+    sag's change along the path makes the femurs' common gain 2 % low and the sensitivity 1.1-
+    1.3 % low together, and the calibrated robot turns 3 % past level."""
+    import dataclasses
+
+    import numpy as np
+
+    from hexopt.bench.twin_job import fit_on_twin
+    from hexopt.calibration import serial_observation as so
+    from hexopt.sim import as_built as ab
+
+    monkeypatch.setitem(ab.FAMILIES, "loaded_servos", dataclasses.replace(ab.AsBuiltSpec.perfect(), rigid_servos=False))
+    fit = fit_on_twin(load_model(ROOT / FREENOVE), 0, "loaded_servos")
+    assert fit.error is None, fit.error
+    theta = fit.estimate.theta
+    femur, tibia = theta[so.GAIN][:6].mean(), theta[so.GAIN][6:].mean()
+    sensitivity = theta[so.IMU_SCALE]
+    assert abs(femur - 1.0) < 0.01 and abs(tibia - 1.0) < 0.01, (femur, tibia)
+    assert abs(sensitivity[0]) < 0.01 and abs(sensitivity[3]) < 0.01, sensitivity

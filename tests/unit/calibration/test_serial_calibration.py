@@ -247,11 +247,12 @@ class _Recorder:
         self.sent.append((targets, settle_s))
 
 
-@pytest.mark.parametrize("path, reseats", [(FREENOVE, False), ("models/freenove_big_hexapod_pca9685.toml", True)])
-def test_on_pca9685_boards_every_foot_is_set_down_anew_after_each_move(path, reseats):
+@pytest.mark.parametrize("path", [FREENOVE, "models/freenove_big_hexapod_pca9685.toml"])
+def test_every_foot_is_set_down_anew_after_each_move(path):
     """After the body reaches a pose, each foot in turn goes :data:`RESEAT_M` straight up and
-    back down (on PCA9685 boards only), one leg off the ground at a time; the pose the
-    measurement is taken in is the plan's, and only its last move waits the settle time."""
+    back down (on the Maestro and on PCA9685 boards), one leg off the ground at a time; the
+    pose the measurement is taken in is the plan's, and only its last move waits the settle
+    time."""
     from hexopt.calibration.procedure import _SerialPoses
 
     model = load_model(path)
@@ -261,9 +262,9 @@ def test_on_pca9685_boards_every_foot_is_set_down_anew_after_each_move(path, res
     poser._send = lambda steps, arrive: (seen.append((np.array(steps), arrive)), setattr(poser, "joints", steps[-1]))
     pose = sp.plan(model, lifted_poses=())[11]  # shifted along body x
     poser.go(pose)
-    assert poser.reseat is reseats
+    assert poser.reseat is True
     body_moves = 2  # the approach from below, then the pose
-    assert len(seen) == body_moves + (2 * len(model.legs) if reseats else 0)
+    assert len(seen) == body_moves + 2 * len(model.legs)
     np.testing.assert_allclose(poser.joints, pose.joints, atol=1e-9)
     assert [arrive for _, arrive in seen] == [False] * (len(seen) - 1) + [True]
     ground = feet_of(model, pose.joints)
