@@ -408,24 +408,14 @@ class _SerialPoses:
     checked against the joint and pulse limits before anything moves), each pose approached
     from :data:`~hexopt.calibration.serial_plan.APPROACH_M` below; a lifted leg is put down
     before the body moves and lifted once it is there, its foot straight up or down
-    (:func:`~hexopt.calibration.serial_plan.lift_path`)."""
+    (:func:`~hexopt.calibration.serial_plan.lift_path`); on six feet each foot is set down anew
+    once the body is there (:meth:`_reseat`)."""
 
     def __init__(self, cal: Calibrator):
         self.cal = cal
         self.joints = sp.stance_joints(cal.model)  # held now; the robot starts at its stance
         self.at = (np.eye(3), np.zeros(3))         # the body now, in the stance's frame
         self.lifted = None                         # the leg in the air now, if any
-        #: Re-seat the feet after each body move (:meth:`_reseat`), on every 3-DOF robot: the
-        #: feet are held by friction while the body moves over them, and whatever moves a foot
-        #: against the floor during the move leaves a strain in the legs that tilts the body in
-        #: a way the measurement model (feet where the joints put them) does not describe. On
-        #: PCA9685 boards the clocks, until calibrated, turn every joint on a board by up to 9°
-        #: (5 % of a 1750 µs neutral pulse) and drag the feet 1-2 mm at each move; on any
-        #: servos the sag changes as the body's weight moves from leg to leg along the path
-        #: (docs/calibration.md, "3-DOF legs": without re-seating the fitted femur gains and
-        #: tilt sensitivity come out 3 % low together, and the calibrated robot turns 3 % past
-        #: level).
-        self.reseat = True
 
     @staticmethod
     def plan(limits) -> list:
@@ -447,18 +437,26 @@ class _SerialPoses:
             self.lifted = None
         if approach:
             self._path(pose.rotation, pose.position - [0.0, 0.0, sp.APPROACH_M], arrive=False)
-        self._path(pose.rotation, pose.position, arrive=pose.lifted is None and not self.reseat)
-        if self.reseat and pose.lifted is None:
-            self._reseat()
-        if pose.lifted is not None:
+        self._path(pose.rotation, pose.position, arrive=False)
+        if pose.lifted is None:
+            self._reseat()  # the last move of a pose on six feet, which waits the settle time
+        else:
             self._send(sp.lift_path(self.cal.limits, self.joints, pose.lifted, sp.LIFT_M, MAX_JOINT_STEP_RAD),
                        arrive=True)
             self.lifted = pose.lifted
 
     def _reseat(self) -> None:
         """Lift each foot in turn :data:`~hexopt.calibration.serial_plan.RESEAT_M` and put it
-        back where the joints put it: the body's move dragged the feet (:attr:`reseat`), and a
-        foot set down anew stands where its leg's joints really put it, strain-free."""
+        back where the joints put it, strain-free.
+
+        While the body moves over them the feet are held by friction, and whatever moves a foot
+        against the floor during the move leaves a strain in the legs that tilts the body in a
+        way the measurement model (feet where the joints put them) does not describe. On any
+        servos the sag does, changing as the body's weight moves from leg to leg along the path
+        (docs/calibration.md, "3-DOF legs": without re-seating the fitted femur gains and tilt
+        sensitivity come out 3 % low together, and the calibrated robot turns 3 % past level);
+        on PCA9685 boards the clocks, until calibrated, turn every joint on a board by up to 9°
+        (5 % of a 1750 µs neutral pulse) and drag the feet 1-2 mm at each move."""
         from hexopt.levelling.serial_path import MAX_JOINT_STEP_RAD
 
         limits, check = self.cal.limits, lambda q: self.cal.servo_map.check(joints=self._by_joint(q))

@@ -53,7 +53,7 @@ LIFTED_POSES = ((0, 0, 0, 0, 0), (0, 0, 0, 0, 1), (0, 0, 0, 0, -1))
 CLOCK_LIFTED_POSES = ()
 #: How far a lifted foot is raised, m.
 LIFT_M = 0.03
-#: How far each foot is raised to re-seat it after a body move (on PCA9685 boards), m: clear of
+#: How far each foot is raised to re-seat it after a body move, m: clear of
 #: the floor with the other five feet's sag and the floor's unevenness.
 RESEAT_M = 0.01
 #: Tilt unit, rad (the rod-linkage plan's: :data:`hexopt.calibration.plan.TILT`).

@@ -262,7 +262,6 @@ def test_every_foot_is_set_down_anew_after_each_move(path):
     poser._send = lambda steps, arrive: (seen.append((np.array(steps), arrive)), setattr(poser, "joints", steps[-1]))
     pose = sp.plan(model, lifted_poses=())[11]  # shifted along body x
     poser.go(pose)
-    assert poser.reseat is True
     body_moves = 2  # the approach from below, then the pose
     assert len(seen) == body_moves + 2 * len(model.legs)
     np.testing.assert_allclose(poser.joints, pose.joints, atol=1e-9)
