@@ -44,7 +44,7 @@ SERIAL_METHOD = ("reversal at two headings with the body on a stand, then on the
                  "the plate's tilt and the accelerometer's tilt sensitivity; the level reference's "
                  "temperature coefficient from each measurement's die temperature")
 #: The 3-DOF robot's :data:`METHOD` on PCA9685 boards, whose clocks the fit finds: no leg lifted
-#: to be measured on five feet, every foot set down anew after each move
+#: to be measured on five feet; every foot set down anew after each move, as on the Maestro
 #: (:class:`hexopt.calibration.procedure._SerialPoses`).
 SERIAL_CLOCK_METHOD = ("reversal at two headings with the body on a stand, then on the feet with the body raised, "
                        "lowered, tilted and shifted over them, each foot lifted and set down again after every "

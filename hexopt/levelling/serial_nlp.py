@@ -92,8 +92,6 @@ class SerialNlp:
         return {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
 
 
-
-
 def _bounds(model: "Model") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(lbx_level, ubx_level, lbx_free, ubx_free)."""
     lo = [model.leg(n).limits(j)[0] for n in model.leg_names for j in model.joint_names]
