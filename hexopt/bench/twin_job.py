@@ -222,7 +222,7 @@ def fit_on_twin(model, build_seed: int, family: str = STANDARD, warm_step_min: f
     try:
         warm = {} if warm_step_min is None else {"warm_step_s": 60.0 * warm_step_min, "powered_for_s": 0.0}
         run = calibrate_on_twin(model, seed=CALIBRATION_SEED, build_seed=build_seed, build_family=family, **warm)
-        est = estimate(model, run.recording.measurements)
+        est = estimate(model, run.recording.measurements, clock=run.recording.clock)
         check_fit(model, est)
     except HexoptError as exc:  # the calibration faulted or the fit failed: no calibrated rows
         return TwinFit(None, f"error: build seed {build_seed}: {exc}", run,
@@ -230,7 +230,7 @@ def fit_on_twin(model, build_seed: int, family: str = STANDARD, warm_step_min: f
     cal = calibration_from(model, est, temperature_c=run.recording.temperature_c,
                            method=calibration_method(model, build_seed, family, warm_step_min),
                            magnitudes=run.recording.magnitudes,
-                           imu_self_test=run.imu_self_test)
+                           imu_self_test=run.imu_self_test, clock=run.recording.clock)
     return TwinFit(cal, None, run, float(est.rms_residual), est)
 
 

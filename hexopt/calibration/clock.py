@@ -141,19 +141,21 @@ def clock_note(model, tolerance, cut, calibration=None) -> str | None:
             f"that far inside the model's pulse limits, which cuts {joints}")
 
 
-def fitted_clock(model, theta, sigma) -> dict:
+def fitted_clock(model, theta, sigma, timed=None) -> dict:
     """The calibration's ``clock_factor`` and ``clock_factor_sigma`` from a fit's parameters
     (after the parameters every model of its leg kind has, from its layout's ``CLOCK``: each
-    board's clock error ``e``, the factor ``1 + e``); empty for a model without PCA9685 boards,
-    or a fit without them."""
+    board's clock error ``e``, the factor ``1 + e``, or ``k (1 + e)`` for boards run at clocks
+    ``timed`` before, :class:`hexopt.calibration.clock_probe.ClockMeasurement` factors ``k``);
+    empty for a model without PCA9685 boards, or a fit without them."""
     from hexopt.calibration.estimate import layout
 
     n = model.controller.boards if is_pca9685(model) else 0
     k = layout(model).CLOCK
     if not n or len(theta) < k + n:  # a fit without the clocks
         return {}
-    return {"clock_factor": tuple(1.0 + float(theta[k + b]) for b in range(n)),
-            "clock_factor_sigma": tuple(float(sigma[k + b]) for b in range(n))}
+    base = (1.0,) * n if timed is None else tuple(timed.factors)
+    return {"clock_factor": tuple(base[b] * (1.0 + float(theta[k + b])) for b in range(n)),
+            "clock_factor_sigma": tuple(base[b] * float(sigma[k + b]) for b in range(n))}
 
 
 def run_note(model, calibration=None) -> str | None:

@@ -121,11 +121,18 @@ def layout(model):
     return so if getattr(model, "leg_kind", None) == SERIAL_3DOF else ob
 
 
+#: What :func:`method_of` adds for a model whose boards' clocks are timed on GPIO lines first
+#: (``[controller] clock_probes``): the fit's clocks then are relative to the timed ones.
+PROBED_CLOCK_METHOD = ("; each PCA9685 board's clock timed on a GPIO line before the first pose, the boards "
+                       "run at it and the fit's clock held to it within the timing's 1 sigma")
+
+
 def method_of(model) -> str:
     """What the calibration of ``model``'s leg kind does (the file's ``method``)."""
+    probed = PROBED_CLOCK_METHOD if getattr(getattr(model, "controller", None), "clock_probes", ()) else ""
     if layout(model) is not so:
-        return METHOD
-    return SERIAL_CLOCK_METHOD if ob.clock_boards(model) else SERIAL_METHOD
+        return METHOD + probed
+    return (SERIAL_CLOCK_METHOD if ob.clock_boards(model) else SERIAL_METHOD) + probed
 
 
 def default_prior_sigma(model) -> np.ndarray:
@@ -380,8 +387,13 @@ def nominal_sag(model):
 
 
 def estimate(model, measurements: list[Measurement], *, prior_sigma=None,
-             stop_point_noise: bool = True) -> Estimate:
+             stop_point_noise: bool = True, clock=None) -> Estimate:
     """Fit the calibration parameters to ``measurements``.
+
+    ``clock``: the boards' clocks as timed before the first pose, which the boards ran at
+    (:class:`hexopt.calibration.clock_probe.ClockMeasurement`, the recording's ``clock``): each
+    board's clock error is then relative to it, prior 0 ± the timing's relative 1σ (None: the
+    nominal clock, ± :data:`CLOCK_PRIOR_SIGMA`).
 
     ``stop_point_noise``: count the knees' random stop points inside their dead bands as
     measurement noise (:func:`_whitening`; False: the IMU's standard error alone, for data
@@ -408,6 +420,9 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=None,
         if not all(math.isfinite(v) for v in (m.roll, m.pitch, m.stderr)) or m.stderr <= 0:
             raise CalibrationError(f"measurement {i}: not finite or no standard error")
     mean, sigma0 = prior(model, prior_sigma)
+    if clock is not None and ob.clock_boards(model):
+        at = layout(model).CLOCK
+        sigma0[at:at + ob.clock_boards(model)] = clock.relative_sigmas()
     kappa = layout(model).COMPLIANCE
     tempco, t_ref = None, math.nan
     temps = [m.temperature_c for m in measurements]

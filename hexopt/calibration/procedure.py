@@ -96,6 +96,10 @@ class Recording:
     #: Each measured servo's dead band (:class:`hexopt.calibration.deadband_run.ServoBand`),
     #: from the first heading on the floor (:meth:`Calibrator.run_deadbands`).
     deadbands: list = field(default_factory=list)
+    #: Each PCA9685 board's clock as timed on its probe before the first pose
+    #: (:class:`hexopt.calibration.clock_probe.ClockMeasurement`; None: not timed), which the
+    #: boards ran at throughout.
+    clock: object = None
 
     @property
     def temperature_c(self) -> float:

@@ -43,13 +43,14 @@ def measured_deadbands(bands) -> dict | None:
 
 def calibration_from(model, est: Estimate, *, temperature_c: float, method: str,
                      magnitudes=None, imu_self_test=None, maestro_serial_number=None,
-                     deadbands=None) -> Calibration:
+                     deadbands=None, clock=None) -> Calibration:
     """The :class:`Calibration` of a fit; with the recording's ``magnitudes``, the
     accelerometer's scale too (:func:`accel_scale_from`); with ``imu_self_test`` (the IMU's 4
     self-test bytes, :meth:`hexopt.imu.MPU6050.read_self_test`) and ``maestro_serial_number``
     (the Maestro's USB serial number, :meth:`hexopt.servo.Maestro.usb_serial_number`), the
     robot's identity; with the recording's ``deadbands`` (:func:`measured_deadbands`), each
-    measured servo's dead band. One ``[joints.<leg>.<joint>]`` entry per fitted joint
+    measured servo's dead band; with the recording's ``clock`` (the boards' clocks timed before
+    the first pose, the fit relative to them), the clock factors through them. One ``[joints.<leg>.<joint>]`` entry per fitted joint
     (:func:`~hexopt.calibration.estimate.fitted_joints`: the knees, or a 3-DOF robot's femurs
     and tibias — its coxas are not observable and have none). A fit with the level
     reference's temperature coefficient (:attr:`~hexopt.calibration.estimate.Estimate.tempco`)
@@ -80,7 +81,7 @@ def calibration_from(model, est: Estimate, *, temperature_c: float, method: str,
         maestro_serial_number=maestro_serial_number,
         imu_level_sigma=(float(at_sigma[0]), float(at_sigma[1])), joints=joints, **tempco,
         unobserved=est.unobserved, imu_tilt_sensitivity=tuple(float(v) for v in th[lay.IMU_SCALE]),
-        deadbands=measured_deadbands(deadbands), **load, **fitted_clock(model, th, sg),
+        deadbands=measured_deadbands(deadbands), **load, **fitted_clock(model, th, sg, clock),
         fit_rms_residual=float(est.rms_residual))
 
 

@@ -68,11 +68,12 @@ def _fit_and_write(model, recording, args, *, truth=None, extra=None, imu_self_t
     from hexopt.calibration.estimate import check_fit, estimate, method_of
     from hexopt.calibration.result import calibration_from, report
 
-    est = estimate(model, recording.measurements)
+    est = estimate(model, recording.measurements, clock=recording.clock)
     check_fit(model, est)
     cal = calibration_from(model, est, temperature_c=recording.temperature_c, method=method_of(model),
                            magnitudes=recording.magnitudes, imu_self_test=imu_self_test,
-                           maestro_serial_number=maestro_serial_number, deadbands=recording.deadbands)
+                           maestro_serial_number=maestro_serial_number, deadbands=recording.deadbands,
+                           clock=recording.clock)
     cal.write(args.output)
     from hexopt.cli.robot import is_pca9685
 
@@ -154,6 +155,10 @@ def _calibrate_twin(args, model) -> int:
                             device_number=args.device_number, build_family=args.build_family,
                             warm_step_s=_warm_step_s(args), deadbands=_deadbands(args, model))
     family = "" if args.build_family == "standard" else f", {args.build_family} family"
+    if run.recording.clock is not None:
+        from hexopt.cli.robot import clock_lines
+
+        print("\n".join(clock_lines(run.recording.clock, model)))
     print(f"calibrated the twin (build seed {args.build_seed}{family}{', ideal' if args.ideal else ''}) "
           f"in {run.sim_time_s:.1f} s of simulated time")
     return _fit_and_write(model, run.recording, args, truth=run.truth,
@@ -172,22 +177,30 @@ def run_calibrate(args) -> int:
     check_robot_arguments(args, model, "hexopt calibrate")
     from hexopt.calibration.clock import run_note
 
-    note = run_note(model)  # PCA9685 boards: the plan stays inside what their clocks allow
-    if note:
-        print(f"note: {note}")
+    if getattr(model.controller, "clock_probes", ()):
+        print("note: each PCA9685 board's clock is timed on its GPIO line before the first pose; the plan "
+              "stays inside what the timed clocks allow")
+    else:
+        note = run_note(model)  # PCA9685 boards: the plan stays inside what their clocks allow
+        if note:
+            print(f"note: {note}")
     if args.sim:
         return _calibrate_twin(args, model)
     from hexopt.calibration.procedure import Calibrator
-    from hexopt.cli.robot import open_robot
+    from hexopt.cli.robot import clock_lines, open_robot, time_clocks
     from hexopt.clock import RealClock
     from hexopt.servo import ServoMap
 
-    clock = RealClock()
-    with open_robot(args, model=model) as robot:  # PCA9685 boards: opened at rest
+    clock, timed = RealClock(), []
+    probes = time_clocks(model, timed) if getattr(model.controller, "clock_probes", ()) else None
+    with open_robot(args, model=model, before_rest=probes) as robot:  # PCA9685 boards: opened at rest
         self_test = robot.imu.read_self_test()  # the IMU's fingerprint: [identity]
         serial_number = usb_serial_number(robot.maestro)  # the Maestro's, on a USB port
         cal = Calibrator(model, robot.imu, robot.maestro, ServoMap(model), now=clock.now, sleep=clock.sleep,
                          deadbands=_deadbands(args, model))
+        if timed:  # the boards' clocks, timed before the first pose: the boards run at them
+            cal.recording.clock = timed[0]
+            print("\n".join(clock_lines(timed[0], model)))
         _prompt("Power the robot and let the IMU warm up for a few minutes (the die temperature "
                 "is recorded). Keep clear of the legs.")
 

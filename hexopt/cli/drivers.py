@@ -268,6 +268,9 @@ def add_servo_parser(subparsers):
     what.add_argument("--off", action="store_true", help="stop the pulses on --channel")
     what.add_argument("--status", action="store_true",
                       help="print positions, moving state and errors (reading clears them)")
+    what.add_argument("--clock", action="store_true",
+                      help="with a PCA9685 --model with [controller] clock_probes: time each board's clock "
+                           "on the GPIO line its probe output is wired to")
     p.add_argument("--channel", type=int_in(0), help="channel for --us / --off: a Maestro's "
                    f"0..{MAX_CHANNELS - 1}, or a PCA9685 --model's board x 16 + output")
     p.add_argument("--channels", type=int_in(1, MAX_CHANNELS), default=12,
@@ -314,7 +317,7 @@ def _servo_target(args, model_loader):
     channel, else None."""
     from hexopt.servo import ServoLimitError
 
-    if not args.status and args.channel is None:
+    if not (args.status or getattr(args, "clock", False)) and args.channel is None:
         raise HexoptError("--us and --off need --channel")
     if not args.limits[0] < args.limits[1]:
         raise HexoptError(f"--limits {args.limits[0]:g} {args.limits[1]:g}: MIN_US must be below MAX_US")
@@ -385,7 +388,8 @@ def _pca9685_model(args, model_loader):
     return model if getattr(getattr(model, "controller", None), "kind", None) == "pca9685" else None
 
 
-def servo_main(args, *, port_factory=None, model_loader=None, out=None, err=None, bus_factory=None):
+def servo_main(args, *, port_factory=None, model_loader=None, out=None, err=None, bus_factory=None,
+               line_factory=None):
     """Run ``hexopt servo``.
 
     The port is locked against a second process first (:mod:`hexopt.cli.lock`).
@@ -403,6 +407,9 @@ def servo_main(args, *, port_factory=None, model_loader=None, out=None, err=None
     bus_factory : callable, optional
         ``bus_factory(number) -> smbus2-like`` for a PCA9685 model's bus
         (:mod:`hexopt.cli.pca9685_servo`); default ``smbus2.SMBus``.
+    line_factory : callable, optional
+        ``line_factory(chip, line)`` for ``--clock``'s GPIO lines; default
+        :class:`hexopt.servo.gpio_edges.GpioEdgeLine`.
 
     Returns
     -------
@@ -417,8 +424,11 @@ def servo_main(args, *, port_factory=None, model_loader=None, out=None, err=None
         if boards is not None:  # no Maestro: the model's PCA9685 boards on I2C
             from hexopt.cli.pca9685_servo import run
 
-            run(args, boards, out, limits, bus_factory)
+            run(args, boards, out, limits, bus_factory, line_factory)
             return EXIT_OK
+        if args.clock:
+            raise HexoptError("--clock times PCA9685 boards' clocks (--model M with [controller] kind = "
+                              "\"pca9685\" and clock_probes); a Maestro runs on a crystal")
         if args.i2c_bus is not None:
             raise HexoptError("--i2c-bus is the bus of a PCA9685 model's boards (--model M with "
                               "[controller] kind = \"pca9685\"); a Maestro is on --port")

@@ -8,7 +8,8 @@ rate it gives with the model's ``oscillator_hz``, and every output's pulse as se
 one count by that clock; "off" for full off). ``--us`` / ``--off`` on ``--channel`` (board × 16 +
 output) go through the driver (:class:`hexopt.servo.pca9685.Pca9685`: a board not running as it
 sets it up is started cold, every other output off), inside the model's pulse limits for that
-channel.
+channel. ``--clock`` times each board's clock on the GPIO line its ``[controller] clock_probes``
+output is wired to (docs/pca9685.md "Measuring the clocks").
 """
 
 from __future__ import annotations
@@ -90,7 +91,31 @@ def servo_command(bus, model, args, limits, out) -> None:
         servo.close()
 
 
-def run(args, model, out, limits=None, bus_factory=None) -> None:
+def servo_clock(bus, model, args, out, line_factory=None) -> None:
+    """``--clock``: every board's clock timed on its probe's GPIO line
+    (:func:`hexopt.servo.clock_measure.measure_clocks`), printed; the servo outputs are left as
+    they were (a board started cold keeps them off)."""
+    from hexopt.cli.robot import clock_lines
+    from hexopt.servo import ServoMap
+    from hexopt.servo.clock_measure import measure_clocks
+    from hexopt.servo.gpio_edges import GpioEdgeLine
+    from hexopt.servo.pca9685 import Pca9685
+
+    c = model.controller
+    if not c.clock_probes:
+        raise HexoptError(f"--clock: {args.model} declares no clock probes: wire a spare output of each board "
+                          f"to a GPIO line and list them in [controller] clock_probes (docs/pca9685.md)")
+    servo = Pca9685(bus, c.addresses, frequency_hz=c.frequency_hz, oscillator_hz=c.oscillator_hz,
+                    channels=ServoMap.from_model(model).channels, bus_id=args.i2c_bus)
+    try:
+        measured = measure_clocks(model, servo, line_factory or GpioEdgeLine)
+    finally:
+        servo.close()
+    for line in clock_lines(measured, model):
+        print(line, file=out)
+
+
+def run(args, model, out, limits=None, bus_factory=None, line_factory=None) -> None:
     """``hexopt servo`` on ``model``'s PCA9685 boards (``args`` from the servo parser; ``limits``
     = (name, min_us, max_us) of ``--channel``, already checked, with ``--us``)."""
     from hexopt.cli.robot import default_i2c_bus, open_i2c_bus, robot_locks
@@ -108,6 +133,8 @@ def run(args, model, out, limits=None, bus_factory=None) -> None:
         try:
             if args.status:
                 servo_status(bus, model, args.i2c_bus, out)
+            elif getattr(args, "clock", False):
+                servo_clock(bus, model, args, out, line_factory)
             else:
                 servo_command(bus, model, args, limits, out)
         finally:

@@ -165,7 +165,7 @@ def robot_locks(port: str | None = None, i2c: tuple | None = None, boards: tuple
 
 
 @contextmanager
-def open_robot(args, *, imu_options=None, bus_factory=None, model=None, calibration=None):
+def open_robot(args, *, imu_options=None, bus_factory=None, model=None, calibration=None, before_rest=None):
     """Open the robot's hardware named by ``args`` (``--port``, ``--device-number``,
     ``--i2c-bus``, ``--imu-address``) and yield it as a :class:`Robot`.
 
@@ -185,6 +185,9 @@ def open_robot(args, *, imu_options=None, bus_factory=None, model=None, calibrat
     calibration : hexopt.calibration.file.Calibration, optional
         The run's calibration: PCA9685 boards are run at its clocks
         (:func:`hexopt.calibration.clock.driver_clock`; without one, the nominal clock).
+    before_rest : callable, optional
+        ``before_rest(boards)``: run on PCA9685 boards once opened, before the rest pose
+        (``hexopt calibrate`` times their clocks there: :func:`time_clocks`).
 
     Raises
     ------
@@ -201,7 +204,7 @@ def open_robot(args, *, imu_options=None, bus_factory=None, model=None, calibrat
         stack.callback(close_quietly, bus)
         imu = MPU6050(bus, address=args.imu_address, bus_id=args.i2c_bus, **(imu_options or {}))
         if boards:
-            servo, rest = _open_boards(model, bus, args.i2c_bus, calibration)
+            servo, rest = _open_boards(model, bus, args.i2c_bus, calibration, before_rest)
             yield Robot(imu=imu, maestro=servo, bus=bus, port=None, i2c_bus=args.i2c_bus, rest_pose=rest)
             return
         maestro = Maestro(args.port, device_number=args.device_number)
@@ -209,9 +212,10 @@ def open_robot(args, *, imu_options=None, bus_factory=None, model=None, calibrat
         yield Robot(imu=imu, maestro=maestro, bus=bus, port=args.port, i2c_bus=args.i2c_bus)
 
 
-def _open_boards(model, bus, bus_id, calibration=None):
+def _open_boards(model, bus, bus_id, calibration=None, before_rest=None):
     """``model``'s PCA9685 boards on ``bus`` (the IMU's bus object: the driver leaves it open),
-    started or adopted, then at rest; returns (the driver, what the rest pose did)."""
+    started or adopted, ``before_rest(boards)`` run, then at rest; returns (the driver, what the
+    rest pose did)."""
     from hexopt.calibration.clock import driver_clock
     from hexopt.loop.rest_pose import start_at_rest
     from hexopt.servo import ServoMap
@@ -220,4 +224,32 @@ def _open_boards(model, bus, bus_id, calibration=None):
     c, servo_map = model.controller, ServoMap.from_model(model)
     servo = Pca9685(bus, c.addresses, frequency_hz=c.frequency_hz, channels=servo_map.channels,
                     bus_id=bus_id, **driver_clock(model, calibration))
+    if before_rest is not None:
+        before_rest(servo)
     return servo, start_at_rest(servo, servo_map, model, time.sleep)
+
+
+def time_clocks(model, sink: list, open_line=None):
+    """A ``before_rest`` for :func:`open_robot` that times every PCA9685 board's clock on the
+    GPIO line of its probe (:func:`hexopt.servo.clock_measure.measure_clocks`), runs the boards
+    at it and appends the :class:`~hexopt.calibration.clock_probe.ClockMeasurement` to ``sink``;
+    ``open_line(chip, line)`` by default the kernel's GPIO character device
+    (:class:`hexopt.servo.gpio_edges.GpioEdgeLine`)."""
+    def before_rest(boards):
+        from hexopt.servo.clock_measure import measure_clocks
+        from hexopt.servo.gpio_edges import GpioEdgeLine
+
+        measured = measure_clocks(model, boards, open_line or GpioEdgeLine)
+        boards.set_clocks(**measured.driver_clock(model))
+        sink.append(measured)
+    return before_rest
+
+
+def clock_lines(measured, model) -> list[str]:
+    """What a timing of the boards' clocks found, one line a board, for the builder."""
+    c = model.controller
+    return [f"PCA9685 board {b} (0x{c.addresses[b]:02X}): frame {f.period_s * 1e3:.5f} ms timed on "
+            f"{p.gpio_chip} line {p.gpio_line} ({f.edges} edges, {f.missed} lost, {f.rejected} late, jitter "
+            f"{f.jitter_s * 1e6:.1f} us): clock factor {k:.5f} +- {s:.5f} ({k * c.oscillator_hz / 1e6:.4f} MHz)"
+            for b, (k, s, f, p) in enumerate(zip(measured.factors, measured.sigmas, measured.frames,
+                                                  sorted(c.clock_probes, key=lambda q: q.board)))]

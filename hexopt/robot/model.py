@@ -445,7 +445,45 @@ def _read_pca9685(r: _Reader) -> Controller:
         raise r.error("i2c_bus", f"expected a bus number >= 0 (/dev/i2c-N), got {bus!r}")
     return Controller(kind="pca9685", boards=len(addresses), outputs_per_board=_servo.PCA9685_OUTPUTS,
                       min_us=count_us, max_us=(_servo.PCA9685_COUNTS - 1) * count_us,
-                      addresses=addresses, frequency_hz=freq, oscillator_hz=osc, i2c_bus=bus)
+                      addresses=addresses, frequency_hz=freq, oscillator_hz=osc, i2c_bus=bus,
+                      clock_probes=_read_clock_probes(r, len(addresses)))
+
+
+def _whole(r: _Reader, k: str, lo: int, hi: int | None = None) -> int:
+    """The whole number ``k`` in ``lo``…``hi`` (no upper bound: None)."""
+    v = r.get(k)
+    if isinstance(v, bool) or not isinstance(v, int) or v < lo or (hi is not None and v > hi):
+        span = f">= {lo}" if hi is None else f"{lo}-{hi}"
+        raise r.error(k, f"expected a whole number {span}, got {v!r}")
+    return v
+
+
+def _read_clock_probes(r: _Reader, boards: int) -> tuple:
+    """``clock_probes``: optional, a list of ``{ board, output, gpio_chip, gpio_line }``, at
+    most one per board, each on its own GPIO line."""
+    if not r.has("clock_probes"):
+        return ()
+    v = r.get("clock_probes")
+    if not isinstance(v, list) or not all(isinstance(t, dict) for t in v):
+        raise r.error("clock_probes", f"expected a list of tables {{ board, output, gpio_chip, gpio_line }}, "
+                      f"got {v!r}")
+    probes = []
+    for i, table in enumerate(v):
+        t = _Reader(r.path, table, r.key(f"clock_probes[{i}]"))
+        board = _whole(t, "board", 0, boards - 1)
+        output = _whole(t, "output", 0, _servo.PCA9685_OUTPUTS - 1)
+        chip = t.get("gpio_chip") if t.has("gpio_chip") else _servo.ClockProbe.gpio_chip
+        if not isinstance(chip, str) or not chip:
+            raise t.error("gpio_chip", f"expected a GPIO character device path (/dev/gpiochipN), got {chip!r}")
+        probe = _servo.ClockProbe(board=board, output=output, gpio_chip=chip, gpio_line=_whole(t, "gpio_line", 0))
+        t.done()
+        for j, other in enumerate(probes):
+            if other.board == board:
+                raise t.error("board", f"board {board} has a clock probe already (clock_probes[{j}])")
+            if (other.gpio_chip, other.gpio_line) == (chip, probe.gpio_line):
+                raise t.error("gpio_line", f"{chip} line {probe.gpio_line} is clock_probes[{j}]'s already")
+        probes.append(probe)
+    return tuple(probes)
 
 
 #: A PCA9685's addresses: 0x40 + its pins A5…A0 (NXP PCA9685 data sheet §7.1.1, Fig 4: "1 A5
@@ -571,6 +609,11 @@ def _check_channels(path: str, legs: list, controller: Controller = DEFAULT_CONT
             if ch in seen:
                 raise ModelError(f"{path}: {key}: channel {ch} is already used by {seen[ch]}")
             seen[ch] = key
+    for i, probe in enumerate(controller.clock_probes):
+        if probe.channel in seen:
+            raise ModelError(f"{path}: controller.clock_probes[{i}]: board {probe.board}'s output "
+                             f"{probe.output} (channel {probe.channel}) drives a servo ({seen[probe.channel]}): "
+                             f"wire a spare output to the GPIO line")
 
 
 def _read_servo(r: _Reader, joint: str, limits: tuple[float, float],

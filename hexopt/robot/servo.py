@@ -246,6 +246,35 @@ def with_clock_tolerance(cal: ServoCalibration,
 
 
 @dataclass(frozen=True)
+class ClockProbe:
+    """One PCA9685 output wired to a host GPIO line, so the host can time the board's frame
+    against its own crystal (``[controller] clock_probes``, docs/pca9685.md "Measuring the
+    clocks").
+
+    Attributes
+    ----------
+    board : int
+        The board (0 first, :attr:`Controller.addresses` order).
+    output : int
+        Its output the wire starts at (0-15; no servo on it).
+    gpio_chip : str
+        The host's GPIO character device, e.g. ``/dev/gpiochip0`` (a Raspberry Pi's header).
+    gpio_line : int
+        The line on that chip (a Pi's BCM GPIO number on ``gpiochip0``).
+    """
+
+    board: int
+    output: int
+    gpio_chip: str = "/dev/gpiochip0"
+    gpio_line: int = 0
+
+    @property
+    def channel(self) -> int:
+        """The output's global channel (board × 16 + output)."""
+        return self.board * PCA9685_OUTPUTS + self.output
+
+
+@dataclass(frozen=True)
 class Controller:
     """The servo controller of a model (``[controller]``): its kind, boards and pulse range.
 
@@ -270,6 +299,9 @@ class Controller:
         The I²C bus number of a PCA9685 (``/dev/i2c-N``), None: not given.
     on_fault : str
         One of :data:`ON_FAULT`: what the outputs do when a run faults.
+    clock_probes : tuple of ClockProbe
+        A PCA9685's outputs wired to host GPIO lines to time each board's clock (at most one
+        per board; empty: the calibration fits the clocks from the tilt alone).
 
     Raises
     ------
@@ -288,6 +320,7 @@ class Controller:
     oscillator_hz: float | None = None
     i2c_bus: int | None = None
     on_fault: str = "hold"
+    clock_probes: tuple = ()
 
     def __post_init__(self):
         if self.kind not in CONTROLLER_KINDS:

@@ -248,10 +248,8 @@ class Pca9685:
         self.clock_tolerance = _per_board(clock_tolerance, n, "clock_tolerance")
         if not all(0 <= t < 1 for t in self.clock_tolerance):
             raise ValueError(f"clock_tolerance must be fractions in [0, 1), got {self.clock_tolerance}")
-        #: PRE_SCALE per board, and one count and one frame of each, µs.
-        self.prescales = [pca9685_prescale(osc, frequency_hz) for osc in self.oscillator_hz]
-        self.count_us = [pwm_count_us(p, osc) for p, osc in zip(self.prescales, self.oscillator_hz)]
-        self.frame_us = [PCA9685_COUNTS * c for c in self.count_us]
+        self.frequency_hz = float(frequency_hz)
+        self._clocks(self.oscillator_hz)
         self._sleep = sleep
         self._owns_bus = isinstance(bus, int) and not isinstance(bus, bool)
         self.bus_id = bus if self._owns_bus and bus_id is None else bus_id
@@ -269,6 +267,36 @@ class Pca9685:
         self._held: set[int] = set()  # the gated channels still without a target
         #: Per board: True when it was found running as configured and adopted as it was.
         self.warm = [self._start(b) for b in range(n)]
+
+    def _clocks(self, oscillator_hz) -> None:
+        """PRE_SCALE per board, and one count and one frame of each, µs, at ``oscillator_hz``."""
+        self.prescales = [pca9685_prescale(osc, self.frequency_hz) for osc in oscillator_hz]
+        self.count_us = [pwm_count_us(p, osc) for p, osc in zip(self.prescales, oscillator_hz)]
+        self.frame_us = [PCA9685_COUNTS * c for c in self.count_us]
+
+    def set_clocks(self, oscillator_hz, clock_tolerance) -> None:
+        """Run each board at a clock measured since it was opened (Hz, per board; and how far
+        it may still be off, fractions): every count from now on is by it, and a board whose
+        PRE_SCALE changes is started cold again at the new one (its outputs off until the first
+        pose). Only before the first pose: no channel the robot uses has a target yet.
+
+        Raises
+        ------
+        ValueError
+            A channel in use has a target already, or a value per board is missing.
+        """
+        used = sorted(set(self._targets) & self._declared)
+        if used:
+            raise ValueError(f"the clocks are set before the first pose; channel {used[0]} has a target")
+        n = len(self.addresses)
+        osc, tol = _per_board(oscillator_hz, n, "oscillator_hz"), _per_board(clock_tolerance, n, "clock_tolerance")
+        before = list(self.prescales)
+        self.oscillator_hz, self.clock_tolerance = osc, tol
+        self._clocks(osc)
+        for board in range(n):
+            if self.prescales[board] != before[board]:
+                self._cold_start(board)
+                self.warm[board] = False
 
     @property
     def readback_step_us(self) -> float:

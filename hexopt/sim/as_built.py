@@ -185,6 +185,11 @@ class AsBuiltSpec:
         data sheet gives no tolerance; boards are reported up to ±5 % off (PX4's driver: 1570 µs
         emitted for 1500 µs; Adafruit: 24.06-25.0 MHz measured), docs/pca9685.md "The clock and
         the pulse limits", :data:`hexopt.robot.servo.PCA9685_OSCILLATOR_TOLERANCE`.
+    host_clock_error : float
+        ±, the host computer's own clock off true time, a fraction, drawn per robot (its own
+        stream, after the boards' clocks): what a board's clock timed against it
+        (``[controller] clock_probes``) is off by. [assumed] 50e-6, a common crystal's tolerance
+        with its ageing (a Raspberry Pi's is not published).
 
     The validation family's figures (:data:`VALIDATION`; zero in the standard family, whose
     robots the calibration's observation model describes term for term). Each is something the
@@ -242,6 +247,7 @@ class AsBuiltSpec:
     com_offset_mm: tuple[float, float, float] = (5.0, 3.0, 3.0)
     plate_tilt_deg: float = 0.05
     pca9685_clock_error: float = PCA9685_OSCILLATOR_TOLERANCE
+    host_clock_error: float = 50e-6
     deadband_spread_us: float = 0.0
     fourbar_mismatch_mm: float = 0.0
     floor_unevenness_mm: float = 0.0
@@ -272,7 +278,8 @@ class AsBuiltSpec:
                    gyro_sensitivity_error=0.0, gyro_cross_axis=0.0,
                    imu_misalignment_deg=0.0, warmup_rise_c=0.0, ambient_c=(25.0, 25.0),
                    powered_for_s=(0.0, 0.0), link_tolerance_mm=0.0, hip_position_tolerance_mm=0.0,
-                   com_offset_mm=(0.0, 0.0, 0.0), plate_tilt_deg=0.0, pca9685_clock_error=0.0)
+                   com_offset_mm=(0.0, 0.0, 0.0), plate_tilt_deg=0.0, pca9685_clock_error=0.0,
+                   host_clock_error=0.0)
 
     # derived servo figures (SI) ------------------------------------------------------------
 
@@ -418,6 +425,9 @@ class AsBuilt:
     #: Each PCA9685 board's clock error, a fraction (board order; empty for a Maestro): the
     #: board runs at ``oscillator_hz · (1 + error)``.
     board_clock_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: The host computer's clock error, a fraction: its timestamps run ``1 + error`` times
+    #: true time (what a probe times the boards' frames by).
+    host_clock_error: float = 0.0
     #: The MPU-6050's factory self-test trim, the bytes its SELF_TEST_X, _Y, _Z, _A registers
     #: (0x0D-0x10) read: this chip's fingerprint (:func:`draw_self_test`).
     imu_self_test: tuple = (0, 0, 0, 0)
@@ -715,7 +725,9 @@ def _with_board_clocks(robot: AsBuilt, model, build_seed, spec: AsBuiltSpec) -> 
     boards = model.controller.boards if model.controller.kind == "pca9685" else 0
     rng = np.random.default_rng(np.random.SeedSequence(
         [0 if build_seed is None else int(build_seed), BUILD_STREAM, CLOCK_STREAM]))
-    return replace(robot, board_clock_error=_uniform(rng, spec.pca9685_clock_error, boards))
+    clocks = _uniform(rng, spec.pca9685_clock_error, boards)
+    return replace(robot, board_clock_error=clocks,
+                   host_clock_error=float(_uniform(rng, spec.host_clock_error, 1)[0]) if boards else 0.0)
 
 
 #: Tag of the validation family's stream (its own, so that a validation robot's standard

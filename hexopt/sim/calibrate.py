@@ -178,6 +178,30 @@ def _truth(model, build, recording) -> dict:
     return truth
 
 
+class _ClockProbe:
+    """The boards' clocks timed once, at the first placement, on the GPIO lines the model's
+    ``[controller] clock_probes`` wire (:func:`hexopt.servo.clock_measure.measure_clocks`, into
+    ``recording.clock``), and every later placement's boards opened at them: what
+    ``hexopt calibrate`` does on the robot. Nothing for a model without probes."""
+
+    def __init__(self, model, recording):
+        self.model, self.recording = model, recording
+
+    def driver_args(self, twin) -> dict:
+        """:func:`hexopt.sim.session.servo_driver`'s ``clock`` or ``before_rest`` for ``twin``."""
+        if not getattr(self.model.controller, "clock_probes", ()):
+            return {}
+        if self.recording.clock is not None:
+            return {"clock": self.recording.clock.driver_clock(self.model)}
+
+        def measure(boards):
+            from hexopt.servo.clock_measure import measure_clocks
+
+            self.recording.clock = measure_clocks(self.model, boards, twin.gpio.open_line)
+            boards.set_clocks(**self.recording.clock.driver_clock(self.model))
+        return {"before_rest": measure}
+
+
 @dataclass(frozen=True)
 class TwinCalibrationRun:
     """What :func:`calibrate_on_twin` measured: the recording, the simulated time it took (s),
@@ -244,6 +268,7 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
         conditions = RunConditions(ambient_c=conditions.ambient_c, powered_for_s=float(powered_for_s))
     spec = None if build is None else build.spec
     bumps = calibration_floor(seed, spec)
+    probe = _ClockProbe(model, recording)
     for k, placement in enumerate(draw_placements(seed, spec, WARM_PLACEMENTS if warm_step_s else PLACEMENTS)):
         place, heading = placement.where, placement.heading
         if k == len(PLACEMENTS) and conditions is not None:  # the warm step: powered, the die warming
@@ -259,7 +284,7 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
             twin.settle()
             imu = MPU6050(twin.bus, bus_id="twin", time_source=twin.clock.now, sleep=twin.clock.sleep)
             self_test = self_test or imu.read_self_test()
-            with servo_driver(model, twin, ServoMap(model), device_number) as (maestro, _):
+            with servo_driver(model, twin, ServoMap(model), device_number, **probe.driver_args(twin)) as (maestro, _):
                 read_serial = getattr(maestro, "usb_serial_number", None)
                 serial_number = serial_number or (read_serial() if callable(read_serial) else None)
                 t0 = twin.clock.now()

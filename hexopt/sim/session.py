@@ -194,12 +194,15 @@ def _drivers(model, twin, device_number, sleep_wrapper, imu_options, calibration
 
 
 @contextlib.contextmanager
-def servo_driver(model, twin, servo_map, device_number=None, calibration=None):
+def servo_driver(model, twin, servo_map, device_number=None, calibration=None, *, clock=None, before_rest=None):
     """The servo controller's driver on ``twin``: the Maestro on its pty, or the PCA9685 boards
     on the IMU's bus, at rest (:func:`hexopt.loop.rest_pose.start_at_rest`: the stance
     commanded first), each board at the model's ``oscillator_hz`` times ``calibration``'s clock
     factor, if it has one (:func:`hexopt.calibration.clock.driver_clock`); yields (the driver,
-    what the rest pose did or None). Also ``hexopt calibrate --sim``'s (:mod:`hexopt.sim.calibrate`)."""
+    what the rest pose did or None). Also ``hexopt calibrate --sim``'s (:mod:`hexopt.sim.calibrate`):
+    ``clock`` (:func:`~hexopt.calibration.clock.driver_clock`'s keyword arguments) opens the
+    boards at clocks measured before, and ``before_rest(boards)`` runs before the rest pose
+    (the clocks' measurement, :func:`hexopt.servo.clock_measure.measure_clocks`)."""
     from hexopt.servo import Maestro
 
     if model.controller.kind != "pca9685":
@@ -212,8 +215,10 @@ def servo_driver(model, twin, servo_map, device_number=None, calibration=None):
 
     c = model.controller
     boards = Pca9685(twin.bus, c.addresses, frequency_hz=c.frequency_hz, channels=servo_map.channels,
-                     bus_id="twin", sleep=twin.clock.sleep, **driver_clock(model, calibration))
+                     bus_id="twin", sleep=twin.clock.sleep, **(clock or driver_clock(model, calibration)))
     try:
+        if before_rest is not None:
+            before_rest(boards)
         yield boards, start_at_rest(boards, servo_map, model, twin.clock.sleep)
     finally:
         boards.close()

@@ -224,6 +224,9 @@ class Twin(_RodLinkageLegs):
     boards : list of Pca9685Emulator
         The PCA9685 boards (board order; empty for a Maestro), started at power-on, each with
         ``build.board_clock_error`` (none as drawn).
+    gpio : hexopt.emulators.gpio_edges_emulator.EmulatedGpio or None
+        The host's GPIO lines, the model's ``[controller] clock_probes`` wired to the boards'
+        outputs (None for a Maestro).
     maestro_port : str or None
         pty path that :class:`hexopt.servo.Maestro` opens (None with PCA9685 boards).
     maestro : MaestroEmulator or BoardOutputs
@@ -348,6 +351,16 @@ class Twin(_RodLinkageLegs):
             self._ground_pose = GroundPose(self.inclination, self.yaw, np.zeros(3))
         self._drive = self._servo_drive(m)
 
+    def _probe_lines(self):
+        """The host's GPIO lines with the model's clock probes wired to the boards
+        (:class:`hexopt.emulators.gpio_edges_emulator.EmulatedGpio`), stamped by the host's
+        clock as built."""
+        from hexopt.emulators.gpio_edges_emulator import EmulatedGpio, probe_wiring
+
+        host = 0.0 if self.build is None else self.build.host_clock_error
+        return EmulatedGpio(probe_wiring(self.model, self.boards), now=self.clock.now, sleep=self.clock.sleep,
+                            seed=[int(self.seed or 0), 0x6770696F], host_clock_error=host)
+
     def _start_emulators(self, initial_us, temperature):
         """The clock, the MPU-6050 emulator and the servo controller's: the Maestro and its pty
         server, or the PCA9685 boards on the MPU-6050's bus (:meth:`_start_boards`)."""
@@ -359,11 +372,12 @@ class Twin(_RodLinkageLegs):
                                        temperature_c=temperature,
                                        self_test=(0, 0, 0, 0) if self.build is None else self.build.imu_self_test)
         self.bus = self.i2c_bus
-        self.boards = []
+        self.boards, self.gpio = [], None
         self.fence_timeouts = 0  # lock-step barriers that timed out (server dead)
         if self.model.controller.kind == "pca9685":  # no Maestro: the boards on the IMU's bus
             self.boards, self.bus, self.maestro = pca9685_boards(self.model, self.build, self.i2c_bus,
                                                                  self._drive.on_maestro_change)
+            self.gpio = self._probe_lines()
             self.server = self.maestro_port = None
             self.clock.subscribe(self._on_advance)
             return
