@@ -4,11 +4,12 @@ hexopt's own command line run on it in this process. Only numpy, smbus2 and hexo
 imported, so the onboard install (tests/onboard) runs it as the robot would run hexopt;
 the unit layer (tests/unit/cli) imports it.
 
-    python pi_robot.py [--tilt DEG] [--clock-error E ...] -- level --model M ...
+    python pi_robot.py [--tilt DEG] [--clock-error E ...] [--gpio] -- level --model M ...
 
 ``smbus2.SMBus(n)`` opens a handle on the emulated bus (every number opened is printed at
 the end, ``buses opened: [1]``), so the real drivers (:class:`hexopt.servo.pca9685.Pca9685`,
-:class:`hexopt.imu.MPU6050`) do every transfer; hexopt's exit code is this script's.
+:class:`hexopt.imu.MPU6050`) do every transfer; hexopt's exit code is this script's. With ``--gpio`` the model's clock probes' GPIO lines are
+emulated too (:func:`wire_gpio`: the kernel's character device is the one part replaced).
 
 The plant is a rigid body on six feet that stay where they stood: the body is the rigid
 motion that puts the feet of the joints the boards emit now (the model's servo map read
@@ -112,10 +113,26 @@ def open_on(bus, opened: list):
     smbus2.SMBus = open_bus
 
 
+def wire_gpio(model, boards, host_clock_error: float = 0.0):
+    """The model's ``[controller] clock_probes`` wired to ``boards``: the kernel's GPIO lines
+    (:class:`hexopt.servo.gpio_edges.GpioEdgeLine`, which needs a /dev/gpiochip) replaced by
+    emulated ones that see each probe output's edges; returns the emulated GPIO."""
+    import hexopt.servo.gpio_edges as gpio_edges
+    from hexopt.clock import ManualClock
+    from hexopt.emulators.gpio_edges_emulator import EmulatedGpio, probe_wiring
+
+    clock = ManualClock()  # the lines' own time: their edges are computed, not waited for
+    gpio = EmulatedGpio(probe_wiring(model, boards), now=clock.now, sleep=clock.sleep, seed=3,
+                        host_clock_error=host_clock_error)
+    gpio_edges.GpioEdgeLine = gpio.open_line
+    return gpio
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--tilt", type=float, default=4.0, help="the body's tilt at the start, deg")
     p.add_argument("--clock-error", type=float, nargs="*", default=[], help="each board's, a fraction")
+    p.add_argument("--gpio", action="store_true", help="emulate the GPIO lines the model's clock probes are on")
     p.add_argument("hexopt", nargs=argparse.REMAINDER, help="-- then hexopt's arguments")
     args = p.parse_args(argv)
     argv = args.hexopt[1:] if args.hexopt[:1] == ["--"] else args.hexopt
@@ -126,6 +143,8 @@ def main(argv=None) -> int:
     bus, boards, _ = emulated_pi(model, args.tilt, args.clock_error)
     opened = []
     open_on(bus, opened)
+    if args.gpio:
+        wire_gpio(model, boards)
     code = hexopt_main(argv)
     print(f"buses opened: {opened}")
     return code

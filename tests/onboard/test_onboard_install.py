@@ -241,3 +241,15 @@ def test_the_3dof_robot_levels_on_its_pca9685_boards_in_the_onboard_install(onbo
     assert "buses opened: [1]" in r.stdout and "PCA9685 0x40, 0x41, MPU-6050 on I2C bus 1" in r.stdout
     doc = json.loads((robot / "pi.json").read_text())
     assert doc["outcome"] == "done" and doc["success"] is True
+
+
+def test_the_boards_clocks_are_timed_in_the_onboard_install(onboard, freenove_pca9685_build):
+    """``hexopt servo --clock`` of the Freenove robot in the onboard venv: both boards' clocks
+    timed on their probes' GPIO lines (emulated: tests/pi_robot.py --gpio) through the real
+    PCA9685 driver and the standard library's GPIO code, no CasADi or MuJoCo."""
+    venv, robot, env = onboard
+    r = _run([venv / "bin" / "python", ROOT / "tests" / "pi_robot.py", "--clock-error", "0.03", "-0.02", "--gpio",
+              "--", "servo", "--model", "models/freenove_big_hexapod_pca9685.toml", "--clock"], cwd=robot, env=env)
+    assert r.returncode == 0, r.stdout + r.stderr
+    lines = [ln for ln in r.stdout.splitlines() if ln.startswith("PCA9685 board")]
+    assert len(lines) == 2 and "clock factor 1.0300" in lines[0] and "clock factor 0.9800" in lines[1]

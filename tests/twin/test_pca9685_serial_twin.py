@@ -42,6 +42,41 @@ def test_each_board_is_built_with_its_own_clock(model):
     assert len({tuple(e) for e in errors}) == 4  # each build its own
 
 
+def test_the_host_clock_is_built_within_its_tolerance_and_leaves_the_boards_as_drawn(model):
+    """Each robot's host clock error (what the probes time the boards by) within ±50 ppm, its
+    own per build, drawn after the boards' clocks on their stream (so theirs are as before it
+    existed: the same draw with the host's tolerance zero)."""
+    from hexopt.sim.as_built import AS_BUILT, draw
+
+    builds = [draw(model, seed) for seed in range(6)]
+    hosts = [b.host_clock_error for b in builds]
+    assert all(0 < abs(h) <= AS_BUILT.host_clock_error for h in hosts) and len(set(hosts)) == 6
+    quiet = dataclasses.replace(AS_BUILT, host_clock_error=0.0)
+    for seed, b in enumerate(builds):
+        assert np.array_equal(draw(model, seed, quiet).board_clock_error, b.board_clock_error)
+
+
+def test_the_twins_gpio_lines_see_each_probes_true_frame(model):
+    """The probe wires as the model declares them: a line sees its output's edges at the
+    board's true frame, stamped by the host's clock, and nothing while the output is off."""
+    from hexopt.servo import ServoMap
+    from hexopt.servo.pca9685 import Pca9685
+    from hexopt.sim import Twin
+    from hexopt.sim.as_built import draw
+
+    build = draw(model, 2)
+    with Twin(model, inclination=0.0, yaw=0.0, build=build) as twin:
+        servo = Pca9685(twin.bus, [0x40, 0x41], channels=ServoMap.from_model(model).channels, sleep=twin.clock.sleep)
+        for probe, board in zip(model.controller.clock_probes, twin.boards):
+            line = twin.gpio.open_line(probe.gpio_chip, probe.gpio_line)
+            assert line.read_edges(0.2) == []
+            servo.set_targets({probe.channel: 4000})
+            t = np.array(line.read_edges(1.0)) * 1e-9
+            period = np.median(np.diff(t))
+            assert period == pytest.approx(board.frame_us * 1e-6 * (1 + build.host_clock_error), rel=1e-3)
+            servo.set_targets({probe.channel: 0})
+
+
 def test_each_servo_takes_counts_times_its_own_boards_period(model):
     """A pose sent through the driver reaches the servos at the next physics step: each output
     emits counts × (PRE_SCALE + 1) / (25 MHz · (1 + its board's clock error)), the two boards

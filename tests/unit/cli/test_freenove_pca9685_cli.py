@@ -137,3 +137,71 @@ def test_imu_ground_on_the_boards_takes_the_stance(pi, capsys):
     out = capsys.readouterr().out
     assert "pose: the [stance]" in out.splitlines()[0]
     assert all(" ground " in line and " margin " in line for line in out.splitlines()[1:])
+
+
+def _gpio(model, boards, wiring=None):
+    from hexopt.clock import ManualClock
+    from hexopt.emulators.gpio_edges_emulator import EmulatedGpio, probe_wiring
+
+    clock = ManualClock()  # the lines' time: the emulated edges need no waiting
+    return EmulatedGpio(probe_wiring(model, boards) if wiring is None else wiring, now=clock.now, sleep=clock.sleep,
+                        seed=5)
+
+
+def _servo_clock(line_factory, *argv, model_path=MODEL):
+    from hexopt.cli import build_parser
+
+    args = build_parser().parse_args(["servo", "--model", model_path, "--clock", *argv])
+    out, err = io.StringIO(), io.StringIO()
+    code = args.func(args, out=out, err=err, line_factory=line_factory)
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_servo_clock_times_both_boards_on_their_lines(pi, model):
+    boards, _, opened = pi
+    code, out, err = _servo_clock(_gpio(model, boards).open_line)
+    assert code == 0, err
+    lines = out.splitlines()
+    assert len(lines) == 2 and opened == [1]
+    for line, board, error in zip(lines, ("0 (0x40)", "1 (0x41)"), CLOCK_ERRORS):
+        assert line.startswith(f"PCA9685 board {board}: frame ")
+        factor = float(line.split("clock factor ")[1].split()[0])
+        assert factor == pytest.approx(1 + error, abs=2e-5)  # printed to 1e-5; the host's clock exact here
+    assert "/dev/gpiochip0 line 5" in lines[0] and "/dev/gpiochip0 line 6" in lines[1]
+    assert all(b.pulses_us() == [0.0] * 16 for b in boards)  # nothing left emitting
+
+
+def test_servo_clock_with_a_line_wired_to_nothing_is_one_error_line(pi, model):
+    boards, _, _ = pi
+    code, out, err = _servo_clock(_gpio(model, boards, wiring={}).open_line)
+    assert code == 2 and out == ""
+    assert err.startswith("error: clock probe of PCA9685 board 0 (0x40) output 12 on /dev/gpiochip0 line 5: no edge")
+    assert err.count("\n") == 1
+
+
+def test_servo_clock_without_probes_or_on_a_maestro_is_one_error_line(pi, tmp_path):
+    text = open(MODEL).read()
+    start = text.index("clock_probes = [")
+    path = tmp_path / "no_probes.toml"
+    path.write_text(text[:start] + text[text.index("]\n", start) + 2:])
+    code, _, err = _servo_clock(None, model_path=str(path))
+    assert code == 2 and "declares no clock probes" in err and err.count("\n") == 1
+    code, _, err = _servo_clock(None, model_path=str(ROOT / "models" / "freenove_big_hexapod.toml"))
+    assert code == 2 and "a Maestro runs on a crystal" in err and err.count("\n") == 1
+
+
+def test_the_robot_opens_with_its_clocks_timed_before_the_rest_pose(pi, model):
+    """``hexopt calibrate``'s way of opening the robot (:func:`hexopt.cli.robot.time_clocks`):
+    the clocks timed, the boards run at them, then the rest pose: every pulse the host reads
+    back is what the board really emits (3 % and 2 % off at the nominal clock)."""
+    from hexopt.cli.robot import open_robot, time_clocks
+
+    boards, _, _ = pi
+    sink = []
+    args = SimpleNamespace(port=None, device_number=None, i2c_bus=1, imu_address=0x68)
+    with open_robot(args, model=model, before_rest=time_clocks(model, sink, _gpio(model, boards).open_line)) as robot:
+        assert len(sink) == 1 and robot.rest_pose is not None
+        assert sink[0].factors == pytest.approx([1 + e for e in CLOCK_ERRORS], abs=2e-5)
+        for cal in model.servos:
+            board, output = divmod(cal.channel, 16)
+            assert robot.maestro.get_position_us(cal.channel) == pytest.approx(boards[board].pulse_us(output), rel=1e-4)
