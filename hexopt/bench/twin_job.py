@@ -222,7 +222,8 @@ def fit_on_twin(model, build_seed: int, family: str = STANDARD, warm_step_min: f
     try:
         warm = {} if warm_step_min is None else {"warm_step_s": 60.0 * warm_step_min, "powered_for_s": 0.0}
         run = calibrate_on_twin(model, seed=CALIBRATION_SEED, build_seed=build_seed, build_family=family, **warm)
-        est = estimate(model, run.recording.measurements, clock=run.recording.clock)
+        est = estimate(model, run.recording.measurements, clock=run.recording.clock,
+                       magnitudes=run.recording.magnitudes)
         check_fit(model, est)
     except HexoptError as exc:  # the calibration faulted or the fit failed: no calibrated rows
         return TwinFit(None, f"error: build seed {build_seed}: {exc}", run,

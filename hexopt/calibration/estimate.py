@@ -91,6 +91,28 @@ SERIAL_PRIOR_SIGMA = np.array([math.radians(3.0)] * 2 + [0.05] * 12 + [math.radi
                               + [HIP_HEIGHT_TOLERANCE_M / math.sqrt(3)] * so.N_LEGS
                               + [HIP_HEIGHT_TOLERANCE_M / math.sqrt(3)] * (so.N_LEGS * len(so.LINKS))
                               + [math.radians(2.0)] * 2 + [PLATE_TILT_TOLERANCE_RAD / math.sqrt(3)] * 2)
+#: Prior 1σ of the tilt sensitivity's diagonal once the accelerometer's magnitude at rest is
+#: known (:func:`tilt_gain_prior`): the horizontal axis's own sensitivity, MPU-6050 §6.2 ±3 %
+#: as a uniform tolerance.
+TILT_GAIN_PRIOR_SIGMA = 0.03 / math.sqrt(3)
+
+
+def tilt_gain_prior(magnitudes) -> float | None:
+    """The tilt sensitivity's diagonal as the accelerometer's magnitude at rest gives it: a
+    tilt reads as a horizontal axis over the vertical one (:func:`~hexopt.calibration.observation.paper_roll_pitch`),
+    so the vertical axis's scale and zero-g offset together (the |a| / 1 g at rest, ``m``)
+    scale every tilt by 1 / m: the diagonal's ``1 − m``, with the horizontal axis's own
+    sensitivity left (:data:`TILT_GAIN_PRIOR_SIGMA`). The vertical axis's zero-g offset is the
+    larger part (MPU-6050 §6.2: ±80 mg on Z, up to ±8 % of every tilt, where its sensitivity is
+    ±3 %): without it the diagonal's prior is the sensitivities' 2.4 %, half the spread a drawn
+    IMU has. ``magnitudes``: the recording's still windows (``(|a| / 1 g, standard error,
+    direction)``, :attr:`hexopt.calibration.procedure.Recording.magnitudes`; every calibration
+    pose is within a few degrees of level); None with fewer than two."""
+    if magnitudes is None or len(magnitudes) < 2:
+        return None
+    return 1.0 - float(np.mean([w[0] for w in magnitudes]))
+
+
 #: Prior 1σ of each PCA9685 board's clock error (:data:`hexopt.calibration.observation.CLOCK`):
 #: its internal oscillator's ±5 % (:data:`hexopt.robot.servo.PCA9685_OSCILLATOR_TOLERANCE`) as a
 #: uniform tolerance.
@@ -127,12 +149,16 @@ PROBED_CLOCK_METHOD = ("; each PCA9685 board's clock timed on a GPIO line before
                        "run at it and the fit's clock held to it within the timing's 1 sigma")
 
 
+#: What every :func:`method_of` ends with: the tilt sensitivity's prior (:func:`tilt_gain_prior`).
+TILT_GAIN_METHOD = "; the tilt sensitivity's diagonal prior from the accelerometer's magnitude at rest"
+
+
 def method_of(model) -> str:
     """What the calibration of ``model``'s leg kind does (the file's ``method``)."""
     probed = PROBED_CLOCK_METHOD if getattr(getattr(model, "controller", None), "clock_probes", ()) else ""
     if layout(model) is not so:
-        return METHOD + probed
-    return (SERIAL_CLOCK_METHOD if ob.clock_boards(model) else SERIAL_METHOD) + probed
+        return METHOD + probed + TILT_GAIN_METHOD
+    return (SERIAL_CLOCK_METHOD if ob.clock_boards(model) else SERIAL_METHOD) + probed + TILT_GAIN_METHOD
 
 
 def default_prior_sigma(model) -> np.ndarray:
@@ -386,9 +412,29 @@ def nominal_sag(model):
     return Sag(compliance=float(prior(model)[0][layout(model).COMPLIANCE]), com_xy=(0.0, 0.0))
 
 
+def _measured_priors(model, mean, sigma, magnitudes, clock):
+    """:func:`prior`'s ``(mean, sigma)`` with what the recording measured before the fit: the
+    tilt sensitivity's diagonal from the accelerometer's ``magnitudes`` at rest
+    (:func:`tilt_gain_prior`), each PCA9685 board's clock error relative to its timed ``clock``
+    (prior 0 ± the timing's relative 1σ)."""
+    gain = tilt_gain_prior(magnitudes or None)
+    if gain is not None:
+        diag = [layout(model).IMU_SCALE.start + k for k in (0, 3)]  # E row-major: e00, e11
+        mean[diag], sigma[diag] = gain, TILT_GAIN_PRIOR_SIGMA
+    if clock is not None and ob.clock_boards(model):
+        at = layout(model).CLOCK
+        sigma[at:at + ob.clock_boards(model)] = clock.relative_sigmas()
+    return mean, sigma
+
+
 def estimate(model, measurements: list[Measurement], *, prior_sigma=None,
-             stop_point_noise: bool = True, clock=None) -> Estimate:
+             stop_point_noise: bool = True, clock=None, magnitudes=None) -> Estimate:
     """Fit the calibration parameters to ``measurements``.
+
+    ``magnitudes``: the recording's still windows' accelerometer magnitudes; given (two or
+    more), the tilt sensitivity's diagonal prior is centred on what the magnitude at rest says
+    (:func:`tilt_gain_prior`, 1σ :data:`TILT_GAIN_PRIOR_SIGMA`; unless ``prior_sigma`` is
+    given), else on 0 with the datasheet's sensitivities alone.
 
     ``clock``: the boards' clocks as timed before the first pose, which the boards ran at
     (:class:`hexopt.calibration.clock_probe.ClockMeasurement`, the recording's ``clock``): each
@@ -419,10 +465,8 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=None,
     for i, m in enumerate(measurements):
         if not all(math.isfinite(v) for v in (m.roll, m.pitch, m.stderr)) or m.stderr <= 0:
             raise CalibrationError(f"measurement {i}: not finite or no standard error")
-    mean, sigma0 = prior(model, prior_sigma)
-    if clock is not None and ob.clock_boards(model):
-        at = layout(model).CLOCK
-        sigma0[at:at + ob.clock_boards(model)] = clock.relative_sigmas()
+    mean, sigma0 = _measured_priors(model, *prior(model, prior_sigma), prior_sigma is None and magnitudes,
+                                    clock)
     kappa = layout(model).COMPLIANCE
     tempco, t_ref = None, math.nan
     temps = [m.temperature_c for m in measurements]

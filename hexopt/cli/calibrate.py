@@ -68,7 +68,7 @@ def _fit_and_write(model, recording, args, *, truth=None, extra=None, imu_self_t
     from hexopt.calibration.estimate import check_fit, estimate, method_of
     from hexopt.calibration.result import calibration_from, report
 
-    est = estimate(model, recording.measurements, clock=recording.clock)
+    est = estimate(model, recording.measurements, clock=recording.clock, magnitudes=recording.magnitudes)
     check_fit(model, est)
     cal = calibration_from(model, est, temperature_c=recording.temperature_c, method=method_of(model),
                            magnitudes=recording.magnitudes, imu_self_test=imu_self_test,
