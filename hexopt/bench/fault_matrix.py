@@ -376,7 +376,8 @@ def _fault_checks(spec, r: RowResult, struck_at) -> list:
     seen = r.observed
     if seen is not None:
         # a quiet fault shows only in the body's response: counted from the fault row
-        struck = None if spec.quiet or r.leg_kind in spec.quiet_on else struck_at
+        quiet = spec.quiet or r.leg_kind in spec.quiet_on or (spec.quiet_as_built and r.robot == "as-built")
+        struck = None if quiet else struck_at
         since = min([t for t in (struck, *fault_t[:1]) if t is not None], default=None)
         late = seen.move_commands_after(since) if since is not None else []
         checks.append(Check("nothing commanded after the fault", not late,

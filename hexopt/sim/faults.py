@@ -518,6 +518,11 @@ class FaultSpec:
         others: ``servo-stall`` on 3-DOF legs, whose move is a body path of many commands, so
         the joint jams while the rest of the path is still to be sent (on rod-linkage legs the
         move is one command, sent before it strikes).
+    quiet_as_built : bool
+        Quiet as above on the robot as built only: its compliant servos let the body turn
+        72-97 % of the way with a knee jammed halfway (docs/faults.md), on both sides of what
+        the response judge accepts (:data:`hexopt.levelling.response.RESPONSE_FRACTION`), so
+        the first check after the strike may pass and the next one end the run.
     """
 
     name: str
@@ -529,6 +534,7 @@ class FaultSpec:
     names: tuple = ()
     quiet: bool = False
     quiet_on: tuple = ()
+    quiet_as_built: bool = False
 
 
 _IMU = ("IMU", "MPU-6050")
@@ -557,7 +563,7 @@ FAULTS = {f.name: f for f in (
     FaultSpec("servo-stall", "on the first move the knee (3-DOF: the joint) that raises its foot most "
               "stops halfway (jammed)",
               ServoStall, "fault", ("servo", "the body did not respond as commanded"),
-              quiet_on=(SERIAL_3DOF,)),
+              quiet_on=(SERIAL_3DOF,), quiet_as_built=True),
     FaultSpec("push", f"{PUSH_FORCE_N:g} N along body x at the body's centre for "
               f"{PUSH_DURATION_S:g} s during the first measurement", Push, "done"),
     FaultSpec("pca9685-reset", f"PCA9685 twin: after {RESET_AFTER_COMMANDS} pose commands board 0x40 resets "

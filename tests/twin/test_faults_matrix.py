@@ -117,7 +117,7 @@ def test_fault_row_3dof(controller, robot, name, tmp_path, request):
 
 def _fake_run(case, *, outcome, exit_code, tilt_deg, message="", events=("sample", "end"),
               moves_after=(), struck=2.0, stderr="", maestro_errors=None, samples_read=1,
-              event_t=None, leg_kind="rod-linkage-2dof", **summary_extra):
+              event_t=None, leg_kind="rod-linkage-2dof", robot="ideal", **summary_extra):
     """A RowResult as a run would leave it, with what the twin saw (``event_t``: each event
     row's time, default 2.5 s; ``summary_extra``: more summary keys)."""
     records = ({"fault": case, "fired_at_s": struck, "detail": ""},) if case in FAULTS else ()
@@ -129,7 +129,7 @@ def _fake_run(case, *, outcome, exit_code, tilt_deg, message="", events=("sample
         summary["maestro_errors"] = maestro_errors
     times = event_t or ["2.5"] * len(events)
     log = [{"event": e, "t_s": str(t)} for e, t in zip(events, times)]
-    return fm.RowResult(case=case, robot="ideal", argv=[], leg_kind=leg_kind, exit_code=exit_code,
+    return fm.RowResult(case=case, robot=robot, argv=[], leg_kind=leg_kind, exit_code=exit_code,
                         stderr=stderr, summary=summary, log=log, observed=seen)
 
 
@@ -245,6 +245,21 @@ def test_a_stall_on_3dof_legs_counts_the_commands_from_the_fault_row():
     assert _failed(_fake_run("servo-stall", **stall, moves_after=(2.6,), leg_kind="serial-3dof")) \
         == {"nothing commanded after the fault"}
     assert _failed(_fake_run("servo-stall", **stall, moves_after=(2.1,))) == {"nothing commanded after the fault"}
+
+
+def test_a_stall_on_the_rod_linkage_robot_as_built_counts_from_the_fault_row():
+    """As built, a knee jammed halfway lets the body turn 72-97 % of the way, both sides of the
+    response judge's 85 %: the next command (2.1 s, before the fault row at 2.5 s) may be the
+    one that shows it; one after the row still fails. As drawn (rigid: 72 %) it fails."""
+    stall = {**GOOD_FAULT, "message": "the body did not respond as commanded: ...",
+             "stderr": "error: the body did not respond as commanded\n"}
+    assert _failed(_fake_run("servo-stall", **stall, moves_after=(2.1,), robot="as-built")) == set()
+    assert _failed(_fake_run("servo-stall", **stall, moves_after=(2.6,), robot="as-built")) \
+        == {"nothing commanded after the fault"}
+    assert _failed(_fake_run("servo-stall", **stall, moves_after=(2.1,), robot="ideal")) \
+        == {"nothing commanded after the fault"}
+    assert _failed(_fake_run("imu-constant", **GOOD_FAULT, moves_after=(2.1,), robot="as-built")) \
+        == {"nothing commanded after the fault"}  # a loud fault stays counted from its strike
 
 
 def test_the_3dof_rows_run_each_freenove_model_as_drawn_and_as_built():
