@@ -231,17 +231,16 @@ def _open_boards(model, bus, bus_id, calibration=None, before_rest=None):
 
 def time_clocks(model, sink: list, open_line=None):
     """A ``before_rest`` for :func:`open_robot` that times every PCA9685 board's clock on the
-    GPIO line of its probe (:func:`hexopt.servo.clock_measure.measure_clocks`), runs the boards
-    at it and appends the :class:`~hexopt.calibration.clock_probe.ClockMeasurement` to ``sink``;
-    ``open_line(chip, line)`` by default the kernel's GPIO character device
+    GPIO line of its probe and runs the boards at it
+    (:func:`hexopt.servo.clock_measure.run_at_timed_clocks`), appending the
+    :class:`~hexopt.calibration.clock_probe.ClockMeasurement` to ``sink``; ``open_line(chip,
+    line)`` by default the kernel's GPIO character device
     (:class:`hexopt.servo.gpio_edges.GpioEdgeLine`)."""
     def before_rest(boards):
-        from hexopt.servo.clock_measure import measure_clocks
+        from hexopt.servo.clock_measure import run_at_timed_clocks
         from hexopt.servo.gpio_edges import GpioEdgeLine
 
-        measured = measure_clocks(model, boards, open_line or GpioEdgeLine)
-        boards.set_clocks(**measured.driver_clock(model))
-        sink.append(measured)
+        sink.append(run_at_timed_clocks(model, boards, open_line or GpioEdgeLine))
     return before_rest
 
 

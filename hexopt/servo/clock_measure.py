@@ -88,3 +88,12 @@ def measure_clocks(model, boards, open_line) -> ClockMeasurement:
         sigmas.append(sk)
         frames.append(frame)
     return ClockMeasurement(factors=tuple(factors), sigmas=tuple(sigmas), frames=tuple(frames))
+
+
+def run_at_timed_clocks(model, boards, open_line) -> ClockMeasurement:
+    """:func:`measure_clocks`, then every board run at its timed clock
+    (:meth:`hexopt.servo.pca9685.Pca9685.set_clocks`): what ``hexopt calibrate`` does before the
+    first pose, on the robot and on the twin."""
+    measured = measure_clocks(model, boards, open_line)
+    boards.set_clocks(**measured.driver_clock(model))
+    return measured

@@ -180,9 +180,10 @@ def _truth(model, build, recording) -> dict:
 
 class _ClockProbe:
     """The boards' clocks timed once, at the first placement, on the GPIO lines the model's
-    ``[controller] clock_probes`` wire (:func:`hexopt.servo.clock_measure.measure_clocks`, into
-    ``recording.clock``), and every later placement's boards opened at them: what
-    ``hexopt calibrate`` does on the robot. Nothing for a model without probes."""
+    ``[controller] clock_probes`` wire, and the boards run at them
+    (:func:`hexopt.servo.clock_measure.run_at_timed_clocks`, into ``recording.clock``); every
+    later placement's boards opened at them: what ``hexopt calibrate`` does on the robot.
+    Nothing for a model without probes."""
 
     def __init__(self, model, recording):
         self.model, self.recording = model, recording
@@ -195,10 +196,9 @@ class _ClockProbe:
             return {"clock": self.recording.clock.driver_clock(self.model)}
 
         def measure(boards):
-            from hexopt.servo.clock_measure import measure_clocks
+            from hexopt.servo.clock_measure import run_at_timed_clocks
 
-            self.recording.clock = measure_clocks(self.model, boards, twin.gpio.open_line)
-            boards.set_clocks(**self.recording.clock.driver_clock(self.model))
+            self.recording.clock = run_at_timed_clocks(self.model, boards, twin.gpio.open_line)
         return {"before_rest": measure}
 
 
