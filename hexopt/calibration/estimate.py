@@ -99,13 +99,14 @@ TILT_GAIN_PRIOR_SIGMA = 0.03 / math.sqrt(3)
 
 def tilt_gain_prior(magnitudes) -> float | None:
     """The tilt sensitivity's diagonal as the accelerometer's magnitude at rest gives it: a
-    tilt reads as a horizontal axis over the vertical one (:func:`~hexopt.calibration.observation.paper_roll_pitch`),
-    so the vertical axis's scale and zero-g offset together (the |a| / 1 g at rest, ``m``)
-    scale every tilt by 1 / m: the diagonal's ``1 − m``, with the horizontal axis's own
-    sensitivity left (:data:`TILT_GAIN_PRIOR_SIGMA`). The vertical axis's zero-g offset is the
-    larger part (MPU-6050 §6.2: ±80 mg on Z, up to ±8 % of every tilt, where its sensitivity is
-    ±3 %): without it the diagonal's prior is the sensitivities' 2.4 %, half the spread a drawn
-    IMU has. ``magnitudes``: the recording's still windows (``(|a| / 1 g, standard error,
+    tilt reads as a horizontal axis over the vertical one
+    (:func:`~hexopt.calibration.observation.paper_roll_pitch`), so the vertical axis's scale and
+    zero-g offset together (the |a| / 1 g at rest, ``m``) scale every tilt by 1 / m: the
+    diagonal's ``1 − m``, with the horizontal axis's own sensitivity left
+    (:data:`TILT_GAIN_PRIOR_SIGMA`). The vertical axis's zero-g offset is the larger part
+    (MPU-6050 §6.2: ±80 mg on Z, up to ±8 % of every tilt, where its sensitivity is ±3 %):
+    without it the diagonal's prior is the sensitivities' 2.4 %, half the spread a drawn IMU
+    has. ``magnitudes``: the recording's still windows (``(|a| / 1 g, standard error,
     direction)``, :attr:`hexopt.calibration.procedure.Recording.magnitudes`; every calibration
     pose is within a few degrees of level); None with fewer than two."""
     if magnitudes is None or len(magnitudes) < 2:
@@ -417,7 +418,7 @@ def _measured_priors(model, mean, sigma, magnitudes, clock):
     tilt sensitivity's diagonal from the accelerometer's ``magnitudes`` at rest
     (:func:`tilt_gain_prior`), each PCA9685 board's clock error relative to its timed ``clock``
     (prior 0 ± the timing's relative 1σ)."""
-    gain = tilt_gain_prior(magnitudes or None)
+    gain = tilt_gain_prior(magnitudes)
     if gain is not None:
         diag = [layout(model).IMU_SCALE.start + k for k in (0, 3)]  # E row-major: e00, e11
         mean[diag], sigma[diag] = gain, TILT_GAIN_PRIOR_SIGMA
@@ -465,8 +466,8 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=None,
     for i, m in enumerate(measurements):
         if not all(math.isfinite(v) for v in (m.roll, m.pitch, m.stderr)) or m.stderr <= 0:
             raise CalibrationError(f"measurement {i}: not finite or no standard error")
-    mean, sigma0 = _measured_priors(model, *prior(model, prior_sigma), prior_sigma is None and magnitudes,
-                                    clock)
+    mean, sigma0 = _measured_priors(model, *prior(model, prior_sigma),
+                                    magnitudes if prior_sigma is None else None, clock)
     kappa = layout(model).COMPLIANCE
     tempco, t_ref = None, math.nan
     temps = [m.temperature_c for m in measurements]
