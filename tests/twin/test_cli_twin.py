@@ -191,9 +191,16 @@ def test_a_second_ctrl_c_while_the_summary_is_written_cannot_skip_it(tmp_path, m
 
     monkeypatch.setattr(session.Session, "solve", lambda self, *a: ctrl_c())
     summary = tmp_path / "run.json"
-    code = main(["level", "--sim", "--ideal", "--summary", str(summary)])
+    # Python's own Ctrl-C handler before the run, whatever this process started with (a
+    # process started in the background of a non-interactive shell starts with SIGINT ignored)
+    started_with = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        code = main(["level", "--sim", "--ideal", "--summary", str(summary)])
+        restored = signal.getsignal(signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGINT, started_with)
     assert sent and code == 1
     doc = json.loads(summary.read_text())
     assert doc["outcome"] == "interrupted"
     assert "already stopping" in capsys.readouterr().err
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers restored
+    assert restored is signal.default_int_handler  # handlers restored
