@@ -58,12 +58,19 @@ def driver_clock(model, calibration=None) -> dict:
     ``oscillator_hz`` (the model's nominal ``oscillator_hz``, times each board's calibrated
     factor) and ``clock_tolerance`` (how far each may still be off: ±5 % uncalibrated, else
     :data:`CLOCK_SIGMAS` of the factor's σ, as a fraction of it)."""
-    nominal = model.controller.oscillator_hz
     fit = clock_factors(model, calibration)
     if fit is None:
         n = model.controller.boards
-        return {"oscillator_hz": [nominal] * n, "clock_tolerance": [PCA9685_OSCILLATOR_TOLERANCE] * n}
-    factors, sigmas = fit
+        return {"oscillator_hz": [model.controller.oscillator_hz] * n,
+                "clock_tolerance": [PCA9685_OSCILLATOR_TOLERANCE] * n}
+    return clock_at(model, *fit)
+
+
+def clock_at(model, factors, sigmas) -> dict:
+    """:func:`driver_clock`'s keyword arguments for boards known to run at ``factors`` × the
+    model's ``oscillator_hz``, each to its 1σ in ``sigmas`` (a calibration's, or a timing's:
+    :meth:`hexopt.calibration.clock_probe.ClockMeasurement.driver_clock`)."""
+    nominal = model.controller.oscillator_hz
     return {"oscillator_hz": [nominal * k for k in factors],
             "clock_tolerance": [CLOCK_SIGMAS * s / k for k, s in zip(factors, sigmas)]}
 

@@ -146,10 +146,9 @@ class ClockMeasurement:
         """The keyword arguments of :class:`hexopt.servo.pca9685.Pca9685` (and of its
         ``set_clocks``) for boards run at these clocks: as
         :func:`hexopt.calibration.clock.driver_clock` for a calibration with these factors."""
-        from hexopt.calibration.clock import CLOCK_SIGMAS
+        from hexopt.calibration.clock import clock_at
 
-        return {"oscillator_hz": [model.controller.oscillator_hz * k for k in self.factors],
-                "clock_tolerance": [CLOCK_SIGMAS * s / k for k, s in zip(self.factors, self.sigmas)]}
+        return clock_at(model, self.factors, self.sigmas)
 
     def relative_sigmas(self) -> tuple:
         """Each board's 1σ as a fraction of its factor: the prior 1σ of the calibration's clock

@@ -50,7 +50,8 @@ def calibration_from(model, est: Estimate, *, temperature_c: float, method: str,
     (the Maestro's USB serial number, :meth:`hexopt.servo.Maestro.usb_serial_number`), the
     robot's identity; with the recording's ``deadbands`` (:func:`measured_deadbands`), each
     measured servo's dead band; with the recording's ``clock`` (the boards' clocks timed before
-    the first pose, the fit relative to them), the clock factors through them. One ``[joints.<leg>.<joint>]`` entry per fitted joint
+    the first pose, the fit relative to them), the clock factors through them. One
+    ``[joints.<leg>.<joint>]`` entry per fitted joint
     (:func:`~hexopt.calibration.estimate.fitted_joints`: the knees, or a 3-DOF robot's femurs
     and tibias — its coxas are not observable and have none). A fit with the level
     reference's temperature coefficient (:attr:`~hexopt.calibration.estimate.Estimate.tempco`)

@@ -177,7 +177,8 @@ def run_calibrate(args) -> int:
     check_robot_arguments(args, model, "hexopt calibrate")
     from hexopt.calibration.clock import run_note
 
-    if getattr(model.controller, "clock_probes", ()):
+    probed = bool(getattr(model.controller, "clock_probes", ()))
+    if probed:
         print("note: each PCA9685 board's clock is timed on its GPIO line before the first pose; the plan "
               "stays inside what the timed clocks allow")
     else:
@@ -192,7 +193,7 @@ def run_calibrate(args) -> int:
     from hexopt.servo import ServoMap
 
     clock, timed = RealClock(), []
-    probes = time_clocks(model, timed) if getattr(model.controller, "clock_probes", ()) else None
+    probes = time_clocks(model, timed) if probed else None
     with open_robot(args, model=model, before_rest=probes) as robot:  # PCA9685 boards: opened at rest
         self_test = robot.imu.read_self_test()  # the IMU's fingerprint: [identity]
         serial_number = usb_serial_number(robot.maestro)  # the Maestro's, on a USB port
