@@ -336,14 +336,14 @@ class ServoStall(Fault):
         if self._servo is None:
             if fs.first_move_t is None:
                 return
-            targets = twin.maestro.targets_us()
-            goal = {i: cal.angle_rad(targets[bank.channels[i]]) for i, cal in enumerate(bank.calibrations)}
-            rises = (_serial_rises if twin.model.leg_kind == SERIAL_3DOF else _knee_rises)(twin.model, bank, goal)
-            self._servo = max(rises, key=rises.get)
-            start = float(bank.angle[self._servo])
-            self._half = 0.5 * (start + goal[self._servo])
-            self._sign = math.copysign(1.0, goal[self._servo] - start)
-            self._plan = (start, goal[self._servo])
+            before, goal = _angles(bank, fs.pulses_before_first_move), _angles(bank, twin.maestro.targets_us())
+            self._servo = i = _rising_servo(twin.model, bank, before, goal)
+            # halfway through the commanded turn, counted from where the shaft stands (a
+            # loaded shaft stands short of its command by the servo's compliance)
+            start, turn = float(bank.angle[i]), goal[i] - before[i]
+            self._half = start + 0.5 * turn
+            self._sign = math.copysign(1.0, turn)
+            self._plan = (start, start + turn)
         if self.fired_at is None and (bank.angle[self._servo] - self._half) * self._sign >= 0:
             bank.blocked[self._servo] = True
             cal = bank.calibrations[self._servo]
@@ -353,28 +353,45 @@ class ServoStall(Fault):
                                   f"from {math.degrees(start):.2f} to {math.degrees(goal):.2f} deg")
 
 
-def _knee_rises(model, bank, goal) -> dict:
-    """``{servo index: how far its move to ``goal`` raises its foot toward the body, m}`` of
-    every knee of a rod-linkage robot (its hips turn the foot about the hip axis, level)."""
+def _angles(bank, pulses) -> dict:
+    """``{servo index: shaft angle, rad}`` that the pulses (channel order, µs) command, through
+    the twin's servos as built."""
+    return {i: cal.angle_rad(pulses[cal.channel]) for i, cal in enumerate(bank.calibrations)}
+
+
+def _rising_servo(model, bank, before, goal) -> int:
+    """The servo index whose commanded turn from ``before`` to ``goal`` (``{index: rad}``)
+    raises its foot most: a knee of a rod-linkage robot (:func:`_knee_rises`), any joint of a
+    3-DOF one (:func:`_serial_rises`). The move is the command's, not the shaft's: a loaded
+    shaft stands short of its command (the servo's compliance as built), and that sag is no
+    part of the move."""
+    rises = (_serial_rises if model.leg_kind == SERIAL_3DOF else _knee_rises)(model, bank, before, goal)
+    return max(rises, key=rises.get)
+
+
+def _knee_rises(model, bank, before, goal) -> dict:
+    """``{servo index: how far its commanded turn from ``before`` to ``goal`` raises its foot
+    toward the body, m}`` of every knee of a rod-linkage robot (its hips turn the foot about
+    the hip axis, level)."""
     out = {}
     for i, cal in enumerate(bank.calibrations):
         if cal.name.endswith(".knee"):
             leg = cal.name.split(".")[0]
-            out[i] = float(tip_height(model, leg, goal[i]) - tip_height(model, leg, bank.angle[i]))
+            out[i] = float(tip_height(model, leg, goal[i]) - tip_height(model, leg, before[i]))
     return out
 
 
-def _serial_rises(model, bank, goal) -> dict:
-    """``{servo index: rise, m}`` of every joint of a 3-DOF robot: how far that joint's turn
-    alone, from the shaft's angle now to ``goal``, raises its foot toward the body (body z;
-    the other joints of the leg where they stand)."""
+def _serial_rises(model, bank, before, goal) -> dict:
+    """``{servo index: rise, m}`` of every joint of a 3-DOF robot: how far that joint's
+    commanded turn alone, from ``before`` to ``goal``, raises its foot toward the body (body z;
+    the leg's other joints as ``before`` commands them)."""
     from hexopt.robot.serial_leg import foot_position
 
     index = {cal.name: i for i, cal in enumerate(bank.calibrations)}
     out = {}
     for leg in model.legs:
         ids = [index[f"{leg.name}.{j}"] for j in leg.joint_names]
-        now = [float(bank.angle[i]) for i in ids]
+        now = [before[i] for i in ids]
         z0 = float(foot_position(leg, now)[2])
         for k, i in enumerate(ids):
             q = list(now)
@@ -471,10 +488,8 @@ class Pca9685Stuck(Fault):
         if self.fired_at is not None or fs.first_move_t is None or fs.pulses_before_first_move is None:
             return
         bank, before = twin.servos, fs.pulses_before_first_move
-        now = twin.maestro.positions_us()  # the first move's pulses: the servos take them this step
-        goal = {i: cal.angle_rad(now[cal.channel]) for i, cal in enumerate(bank.calibrations)}
-        rises = (_serial_rises if twin.model.leg_kind == SERIAL_3DOF else _knee_rises)(twin.model, bank, goal)
-        i = max(rises, key=rises.get)
+        # the first move's pulses: the servos take them this step
+        i = _rising_servo(twin.model, bank, _angles(bank, before), _angles(bank, twin.maestro.positions_us()))
         cal = bank.calibrations[i]
         board, output = divmod(cal.channel, PCA9685_OUTPUTS)
         us = twin.boards[board].stick(output, before[cal.channel])
@@ -720,7 +735,8 @@ class FaultSet:
         self.board_commands: list = []
         #: Of those, how many came after the run start.
         self.board_moves = 0
-        #: What the boards emitted just before the run's first pose command (channel order), µs.
+        #: What the servos were commanded just before the run's first move (channel order), µs:
+        #: a PCA9685 twin's boards' pulses, a Maestro's targets.
         self.pulses_before_first_move = None
 
     def install(self, twin) -> "FaultSet":
@@ -780,6 +796,10 @@ class FaultSet:
     def step(self, twin) -> None:
         """Called by the twin at the start of every physics step."""
         reads = twin.i2c_bus.data_reads
+        if self.first_move_t is None and not getattr(twin, "boards", None):
+            before = twin.maestro.targets_us()  # read first: the move may land meanwhile
+            if self.first_move_t is None:
+                self.pulses_before_first_move = before
         if self.first_sample_t is None and reads >= 1:
             self.first_sample_t = twin.time
         if self.levelling_t is None and reads >= self.calibration_samples:
