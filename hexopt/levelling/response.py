@@ -21,6 +21,7 @@ import numpy as np
 
 from hexopt.errors import HexoptError
 from hexopt.robot import tilt
+from hexopt.robot.leg_kinds import SERIAL_3DOF
 
 #: "The body did not respond as commanded" when BOTH the progress is below this fraction AND
 #: the shortfall exceeds :data:`RESPONSE_SHORTFALL_RAD`. Measured on the twin (7.6 deg slope,
@@ -34,6 +35,37 @@ RESPONSE_FRACTION = 0.85
 #: See :data:`RESPONSE_FRACTION`: the least shortfall that counts, rad (1 deg: over 1.6 times
 #: the largest miss of a healthy robot, 0.62 deg, and over 3 times the widest default band).
 RESPONSE_SHORTFALL_RAD = math.radians(1.0)
+
+
+
+@dataclass(frozen=True)
+class ResponseBound:
+    """When a command's response is a fault: the progress below ``fraction`` of the predicted
+    turn AND the shortfall over ``shortfall_rad`` (rad), both at once."""
+
+    fraction: float
+    shortfall_rad: float
+
+
+#: The bound for a prediction from the model file alone (:data:`RESPONSE_FRACTION`).
+UNCALIBRATED_BOUND = ResponseBound(RESPONSE_FRACTION, RESPONSE_SHORTFALL_RAD)
+#: The bound for a 3-DOF robot whose prediction comes from its calibration: its turns follow
+#: the joints' kinematics, so once the servos' gains, offsets and the IMU are fitted the first
+#: correction of a 7.6 deg slope turns 1.012 +- 0.015 of its prediction (3200 runs of the twin
+#: benchmark's population, both build families, both controllers, 18-30 C; least 0.965,
+#: docs/faults.md "A jammed joint on a calibrated 3-DOF robot"): 95 % is 4 standard deviations
+#: below that. The shortfall counts from 0.4 deg: over six times the noise of the two
+#: measurements around a command (about 0.065 deg), so a correction smaller than that is never
+#: judged a fault. A rod-linkage robot keeps the wider bound: its calibrated first correction
+#: spreads 0.96-1.13 (its sag and, on the validation family, its four-bars).
+CALIBRATED_SERIAL_BOUND = ResponseBound(0.95, math.radians(0.4))
+
+
+def response_bound(leg_kind: str, calibrated: bool) -> ResponseBound:
+    """The :class:`ResponseBound` of a run: :data:`CALIBRATED_SERIAL_BOUND` for a calibrated
+    ``serial-3dof`` robot, else :data:`UNCALIBRATED_BOUND`."""
+    return CALIBRATED_SERIAL_BOUND if calibrated and leg_kind == SERIAL_3DOF else UNCALIBRATED_BOUND
+
 
 #: Least scale of a damped correction. A progress p > 1 overshot (servo gains above their
 #: calibration, the support changing to other legs), so the next correction is scaled by
@@ -98,7 +130,8 @@ class Response:
     note: str = ""
 
 
-def judge(expect: Expectation, up_after, stderr_after: float, *, damping: bool = True) -> Response | None:
+def judge(expect: Expectation, up_after, stderr_after: float, *, damping: bool = True,
+          bound: ResponseBound = UNCALIBRATED_BOUND) -> Response | None:
     """The body's response to the command ``expect`` describes, measured as ``up_after``.
 
     Parameters
@@ -110,6 +143,8 @@ def judge(expect: Expectation, up_after, stderr_after: float, *, damping: bool =
         Its standard error, rad.
     damping : bool
         Scale the next correction down after an overshoot (:data:`DAMPING_MIN`).
+    bound : ResponseBound
+        When the response is a fault (:func:`response_bound`).
 
     Returns
     -------
@@ -119,7 +154,7 @@ def judge(expect: Expectation, up_after, stderr_after: float, *, damping: bool =
     Raises
     ------
     BodyResponseError
-        See :data:`RESPONSE_FRACTION`.
+        The progress and the shortfall both beyond ``bound``.
     """
     before, after = tilt_vector(expect.up_before), tilt_vector(up_after)
     tilt_before = float(np.linalg.norm(before))
@@ -136,7 +171,7 @@ def judge(expect: Expectation, up_after, stderr_after: float, *, damping: bool =
         scale = max(DAMPING_MIN, size / along)
         out = Response(scale, f"; damped to {100 * scale:.0f} %: the last correction "
                               f"overshot ({100 * along / size:.0f} % of its predicted turn)")
-    if shortfall > RESPONSE_SHORTFALL_RAD and along < RESPONSE_FRACTION * size:
+    if shortfall > bound.shortfall_rad and along < bound.fraction * size:
         raise BodyResponseError(
             f"the body did not respond as commanded: the solve predicted a tilt change of "
             f"{math.degrees(size):.2f} deg (from {math.degrees(tilt_before):.2f} to "

@@ -9,7 +9,8 @@ import math
 import numpy as np
 
 from hexopt.levelling.leveller import COMMAND, DONE, GIVE_UP
-from hexopt.levelling.response import BodyResponseError, Expectation, Response, judge
+from hexopt.levelling.response import (UNCALIBRATED_BOUND, BodyResponseError, Expectation, Response, judge,
+                                       response_bound)
 from hexopt.loop.hold_job import HoldJob
 from hexopt.robot.tilt import tilt_angle
 
@@ -24,10 +25,12 @@ class ResponseTracker:
         A pose it adopts (a re-sync) voids the pending prediction.
     damping : bool
         :attr:`RunnerConfig.damping`.
+    bound : hexopt.levelling.response.ResponseBound
+        When a response is a fault (:func:`hexopt.levelling.response.response_bound`).
     """
 
-    def __init__(self, ledger, damping: bool):
-        self.ledger, self.damping = ledger, damping
+    def __init__(self, ledger, damping: bool, bound=UNCALIBRATED_BOUND):
+        self.ledger, self.damping, self.bound = ledger, damping, bound
         self.expect: Expectation | None = None
         self.response = Response()
         self.edge = False  # the pending command is at the edge of reach (:meth:`check`)
@@ -59,7 +62,7 @@ class ResponseTracker:
         if expect is None or expect.pose_version != self.ledger.version:
             return None
         try:
-            verdict = judge(expect, up_after, stderr_after, damping=self.damping)
+            verdict = judge(expect, up_after, stderr_after, damping=self.damping, bound=self.bound)
         except BodyResponseError as exc:
             if not self.edge:
                 raise
@@ -83,7 +86,8 @@ class LevelJob:
         #: What depends on the legs' kind (:mod:`hexopt.loop.leg_moves`): the session's.
         self.moves = session.moves
         self.leveller = session.leveller(session.band, cfg.max_iterations)
-        self.tracker = ResponseTracker(session.ledger, cfg.damping)
+        self.tracker = ResponseTracker(session.ledger, cfg.damping, response_bound(
+            session.model.leg_kind, session.calibration is not None))
         self.hold = HoldJob() if cfg.hold_s is not None else None
         #: Each knee's missing turn over the run's commands, rad (:func:`missing_turns`): the
         #: give-up probes the likeliest jammed knees first.

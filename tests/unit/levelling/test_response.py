@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from hexopt.levelling.response import BodyResponseError, Expectation, judge, missing_turns, tilt_vector
+from hexopt.levelling.response import (CALIBRATED_SERIAL_BOUND, UNCALIBRATED_BOUND, BodyResponseError, Expectation,
+                                       judge, missing_turns, response_bound, tilt_vector)
 from hexopt.levelling.sag_aim import predicted_up
 from hexopt.loop.probe import SUSPECT_RAD, probe_order
 
@@ -31,6 +32,38 @@ def test_a_command_that_turned_as_predicted_passes_and_one_that_did_not_is_a_fau
     assert judge(expect, _up(0.05 * DEG), 1e-4).damping == 1.0
     with pytest.raises(BodyResponseError, match="did not respond as commanded"):
         judge(expect, _up(2.5 * DEG), 1e-4)  # 38 % of a 4 deg turn, 2.5 deg short
+
+
+@pytest.mark.parametrize("leg_kind, calibrated, bound", [
+    ("serial-3dof", True, CALIBRATED_SERIAL_BOUND), ("serial-3dof", False, UNCALIBRATED_BOUND),
+    ("rod-linkage-2dof", True, UNCALIBRATED_BOUND), ("rod-linkage-2dof", False, UNCALIBRATED_BOUND)])
+def test_only_a_calibrated_3dof_robot_is_judged_by_the_tight_bound(leg_kind, calibrated, bound):
+    assert response_bound(leg_kind, calibrated) == bound
+
+
+@pytest.mark.parametrize("turned, small_fault, tight_fault", [
+    (1.00, False, False), (0.965, False, False),  # the calibrated 3-DOF robots' least, healthy
+    (0.93, False, True),                          # a femur jammed as built: 92-93 %
+    (0.80, True, True)])                          # below both bounds' fractions, 1.5 deg short
+def test_the_tight_bound_names_a_shortfall_the_wide_one_lets_pass(turned, small_fault, tight_fault):
+    """A 7.6 deg correction that turned ``turned`` of it: a fault under each bound or not."""
+    expect = Expectation(_up(7.6 * DEG), 0.0, 1e-4)
+    after = _up((1 - turned) * 7.6 * DEG)
+    for bound, fault in ((UNCALIBRATED_BOUND, small_fault), (CALIBRATED_SERIAL_BOUND, tight_fault)):
+        if fault:
+            with pytest.raises(BodyResponseError, match="did not respond as commanded"):
+                judge(expect, after, 1e-4, bound=bound)
+        else:
+            judge(expect, after, 1e-4, bound=bound)
+
+
+def test_the_tight_bound_never_judges_a_correction_within_its_shortfall():
+    """A 0.35 deg correction that did not turn at all is short by less than the tight bound's
+    0.4 deg: noise decides such small turns, so it is no fault."""
+    expect = Expectation(_up(0.35 * DEG), 0.0, 1e-4)
+    judge(expect, _up(0.35 * DEG), 1e-4, bound=CALIBRATED_SERIAL_BOUND)
+    with pytest.raises(BodyResponseError):
+        judge(Expectation(_up(0.5 * DEG), 0.0, 1e-4), _up(0.5 * DEG), 1e-4, bound=CALIBRATED_SERIAL_BOUND)
 
 
 @pytest.mark.parametrize("jammed", range(6))
