@@ -79,18 +79,6 @@ def test_fault_row(name, robot, tmp_path, request):
 SERIAL_ROWS = [(c, robot, n) for _, c, robot, n in fm.fault_runs([fm.BASELINE, *FAULTS], leg_kinds=("serial-3dof",))]
 SERIAL_MODELS = {"maestro": "models/freenove_big_hexapod.toml", "pca9685": "models/freenove_big_hexapod_pca9685.toml"}
 
-#: 3-DOF as-built rows of a jammed joint that end "done" with the body truly in band: the other
-#: five legs level the body around the joint (its foot dragged), so neither the IMU nor the
-#: body-response check can see it. Measured at build seed 0, seed 0: servo-stall jams RR.tibia
-#: 1.6 deg short of its first step, done at 0.17 deg of true tilt, a foot slipped 19 mm;
-#: pca9685-stuck holds RR.tibia's pulse, done at 0.16 deg, 23 mm (without a fault 0.5 and
-#: 0.4 mm). No check the IMU judges can tell: the tibia, near vertical there, moves its foot along
-#: the ground, and a tibia probe drags healthy feet as far with verdicts that are noise
-#: (docs/faults.md, "A jammed tibia"). Anything else from these rows fails the test.
-SERIAL_AS_BUILT_UNDETECTED = {"servo-stall", "pca9685-stuck"}
-_FAULT_OUTCOME = {"exit 2", "outcome fault", "message names the part", "one error: line", "log has a fault row"}
-
-
 @pytest.fixture(scope="session")
 def serial_calibrations(freenove_build, freenove_pca9685_build):
     """Each Freenove model's calibration of build seed 0 (the twin benchmark's: cached in
@@ -106,10 +94,6 @@ def test_fault_row_3dof(controller, robot, name, tmp_path, request):
     assert SERIAL_MODELS[controller] in " ".join(r.argv)
     assert ("--calibration" in r.argv) == (robot == "as-built")
     failed = [c for c in fm.evaluate_fault_row(r) if not c.ok]
-    if (robot == "as-built" and name in SERIAL_AS_BUILT_UNDETECTED and failed
-            and {c.name for c in failed} <= _FAULT_OUTCOME and (r.summary or {}).get("outcome") == "done"
-            and r.true_tilt_deg is not None and r.true_tilt_deg <= fm.TRUE_TILT_BAND_DEG):
-        pytest.xfail(f"as built: the jammed joint levelled around, done at {r.true_tilt_deg:.2f} deg of true tilt")
     assert not failed, _explain(r, failed)
 
 
