@@ -19,11 +19,15 @@ One NLP, two phases told apart by the bounds on w and the weights (a, b) in p:
   the smallest normalised margin maximised; started from the closed form
   (:mod:`hexopt.levelling.serial_closed_form`) when that lies inside the limits;
 - **most level** (|w_k| ≤ 1, a = 1, b = :data:`MARGIN_TIE`): the attitude nearest the target
-  within every constraint, from the pose held now (which meets the feet constraints exactly);
-  run when the level phase is not started or fails. A residual below :data:`RETRY_TILT`
-  re-runs the level phase from there (a pose the closed form's rotation about the centroid
-  could not reach may be reachable with the body moved); otherwise the result is "beyond
-  reach".
+  within every constraint, from the pose held now (which meets the feet constraints exactly;
+  sqpmethod: from the NumPy search's most level pose, with its own solver,
+  :data:`SQP_FREE_OPTIONS`); run when the level phase is not started or fails. A residual
+  below :data:`RETRY_TILT`, or a run that stopped short, re-runs the level phase from there (a
+  pose the closed form's rotation about the centroid could not reach may be reachable with
+  the body moved); otherwise the result is "beyond reach".
+
+A point a solver stops at without calling it a success is accepted when it meets every
+constraint and the KKT conditions with the solver's multipliers (:func:`_kkt_holds`).
 
 The tie-break ε (:data:`~hexopt.levelling.serial_problem.REGULARISER`) makes the max-min's
 solution unique: with one margin binding, the body position keeps free directions.
@@ -42,6 +46,7 @@ from hexopt.errors import SolverError
 from hexopt.levelling import serial_problem as sp
 from hexopt.levelling.serial_problem import level_constraints  # noqa: F401 - the NLP's rows, public here too
 from hexopt.levelling.serial_closed_form import closed_form_pose
+from hexopt.levelling.serial_reach import most_level_decision
 
 if TYPE_CHECKING:
     import casadi as ca
@@ -67,6 +72,11 @@ MARGIN_TIE = 1e-6
 RETRY_TILT = 1e-3
 #: Largest constraint violation of a point accepted as a solution (m, or normalised).
 ACCEPT_VIOLATION = 1e-8
+#: A point the solver did not call a success is accepted when the Lagrangian's gradient is
+#: within this (its objective's units per unit of x: the margin s and the attitude w are O(1))
+#: and no multiplier larger than this pulls off a bound it does not hold to KKT_ACTIVE.
+KKT_TOL = 1e-6
+KKT_ACTIVE = 1e-7
 #: Body translation bound, m (the legs reach far less; keeps the variable bounded).
 _T_BOUND = 0.5
 
@@ -181,9 +191,7 @@ IPOPT_OPTIONS = {
 # sqpmethod + qrqp as the 2-DOF NLP runs it (the algorithm a generated C would run); the
 # Hessian is regularised here: the max-min's Lagrangian is indefinite away from the solution.
 # Measured: it levels wherever the level phase starts from a closed form inside the limits, and
-# agrees with IPOPT there; the most-level phase from the pose held now mostly ends in
-# Search_Direction_Becomes_Too_Small (eigen-reflect, eigen-clip and a looser tol_du did no
-# better), so beyond that reach it raises SolverError: use "ipopt" there.
+# agrees with IPOPT there. Its most-level phase runs apart (SQP_FREE_OPTIONS).
 SQP_OPTIONS = {
     "qpsol": "qrqp",
     "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
@@ -201,6 +209,15 @@ SQP_OPTIONS = {
     "print_status": False,
 }
 
+# The most-level phase's sqpmethod: a limited-memory (BFGS) Hessian, positive definite where
+# the exact one, regularised, leaves Search_Direction_Becomes_Too_Small, started from the NumPy
+# search's most level pose (serial_reach.most_level_decision) rather than the pose held now.
+# Measured on the Freenove stance, 20-40 deg x 6 headings: from the pose held now with the
+# exact Hessian 6 of 30 solves ended "success", with both changes 24, every one within 1e-5
+# deg of IPOPT's residual; the other six were reachable slopes whose most-level run stopped
+# short within 0.11 deg of level, which the level phase from there then levels (_phases).
+SQP_FREE_OPTIONS = {**SQP_OPTIONS, "hessian_approximation": "limited-memory", "max_iter": 300}
+
 
 class _Solvers:
     """nlpsol instances per model and plugin (building one takes a few hundred ms); the last
@@ -211,16 +228,22 @@ class _Solvers:
     KEEP = 8
 
     @classmethod
-    def get(cls, model: "Model", plugin: str):
-        key = (model.sha256, plugin)
+    def get(cls, model: "Model", plugin: str, free: bool = False):
+        """(nlp, solver, g) of ``plugin``; ``free``: sqpmethod's most-level phase's own
+        (:data:`SQP_FREE_OPTIONS`; IPOPT runs both phases with one)."""
+        free = free and plugin == "sqpmethod"
+        key = (model.sha256, plugin + ("-free" if free else ""))
         if key not in cls._cache:
             while len(cls._cache) >= cls.KEEP:
                 cls._cache.pop(next(iter(cls._cache)))
             nlp = serial_levelling_nlp(model)
-            opts = SQP_OPTIONS if plugin == "sqpmethod" else IPOPT_OPTIONS
+            opts = IPOPT_OPTIONS if plugin == "ipopt" else SQP_FREE_OPTIONS if free else SQP_OPTIONS
             solver = ca.nlpsol(f"serial_levelling_{plugin}", plugin, nlp.as_dict(), opts)
             g = ca.Function("serial_levelling_g", [nlp.x, nlp.p], [nlp.g])
-            cls._cache[key] = (nlp, solver, g)
+            lam_g = ca.SX.sym("lam_g", nlp.g.shape[0])
+            dl = ca.Function("serial_levelling_dL", [nlp.x, nlp.p, lam_g],
+                             [ca.gradient(nlp.f + ca.dot(lam_g, nlp.g), nlp.x)])
+            cls._cache[key] = (nlp, solver, g, dl)
         return cls._cache[key]
 
 
@@ -240,19 +263,39 @@ def _violation(nlp: SerialNlp, g_fn, x: np.ndarray, p: np.ndarray, lbx, ubx) -> 
     return float(max(np.max(lbx - x), np.max(x - ubx), np.max(nlp.lbg - g), np.max(g - nlp.ubg), 0.0))
 
 
+def _kkt_holds(entry, x, p, lam_x, lam_g, lbx, ubx) -> bool:
+    """First-order optimality at ``x`` with the solver's multipliers: the Lagrangian's
+    gradient (CasADi's sign convention, f + λ_gᵀ g + λ_xᵀ x) within :data:`KKT_TOL`, and
+    each multiplier larger than that only on a bound it holds to :data:`KKT_ACTIVE` (positive
+    on an upper bound, negative on a lower one)."""
+    nlp, _, g_fn, dl = entry
+    if np.max(np.abs(np.array(dl(x, p, lam_g)).ravel() + lam_x)) > KKT_TOL:
+        return False
+    g = np.array(g_fn(x, p)).ravel()
+    for value, lam, lo, hi in ((x, lam_x, lbx, ubx), (g, lam_g, nlp.lbg, nlp.ubg)):
+        if np.any((lam > KKT_TOL) & (value < hi - KKT_ACTIVE)) or np.any((lam < -KKT_TOL) & (value > lo + KKT_ACTIVE)):
+            return False
+    return True
+
+
 def _run(entry, problem: "sp.SerialProblem", x0: np.ndarray, level: bool) -> _Run:
     """Solve one phase from ``x0``: level (w = 0, maximise s) or most level."""
-    nlp, solver, g_fn = entry
+    nlp, solver, g_fn, _ = entry
     lbx, ubx = (nlp.lbx_level, nlp.ubx_level) if level else (nlp.lbx_free, nlp.ubx_free)
     p = problem.parameters(0.0, 1.0) if level else problem.parameters(1.0, MARGIN_TIE)
     x0 = np.clip(x0, lbx, ubx)
     sol = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
     stats = solver.stats()
     x = np.array(sol["x"]).ravel()
-    # Accept on the solver's word and on the point itself (a "success" must keep the feet).
-    ok = bool(stats.get("success", False)) and _violation(nlp, g_fn, x, p, lbx, ubx) <= ACCEPT_VIOLATION
-    return _Run(x=x, ok=ok, status=str(stats.get("return_status", "?")),
-                iterations=int(stats.get("iter_count", 0)))
+    status = str(stats.get("return_status", "?"))
+    # Accept on the solver's word and on the point itself (a "success" must keep the feet);
+    # a point the solver stopped at short of its own test (sqpmethod's step vanishing under
+    # its regularised Hessian) when it meets the constraints and the KKT conditions.
+    ok = _violation(nlp, g_fn, x, p, lbx, ubx) <= ACCEPT_VIOLATION
+    if ok and not stats.get("success", False):
+        ok = _kkt_holds(entry, x, p, np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel(), lbx, ubx)
+        status += " (KKT check passed)" if ok else ""
+    return _Run(x=x, ok=ok, status=status, iterations=int(stats.get("iter_count", 0)))
 
 
 def _pose_now(problem: "sp.SerialProblem") -> np.ndarray:
@@ -263,27 +306,43 @@ def _pose_now(problem: "sp.SerialProblem") -> np.ndarray:
     return x
 
 
-def _phases(entry, model: "Model", problem: "sp.SerialProblem") -> tuple[_Run, int]:
-    """The level phase from the closed form, else the most-level one (module doc); returns the
-    run kept and the iterations of every run."""
-    cf = closed_form_pose(model, problem)
-    runs = []
-    if cf.feasible:
-        runs.append(_run(entry, problem, cf.decision(), level=True))
-        if runs[-1].ok:
-            return runs[-1], runs[-1].iterations
-    free = _run(entry, problem, _pose_now(problem), level=False)
-    runs.append(free)
-    if not free.ok:
-        raise SolverError(f"3-DOF levelling failed: the most level phase ended with {free.status} "
-                          f"(closed form: {cf.reason or 'inside the limits'})")
-    kept = free
-    if math.atan(float(np.linalg.norm(free.x[sp.X_W]))) < RETRY_TILT:
-        x0 = free.x.copy()
-        x0[sp.X_W] = 0.0
+def _level(entries, problem: "sp.SerialProblem", x0: np.ndarray, runs: list) -> _Run | None:
+    """The level phase from ``x0`` with each distinct solver of ``entries`` in turn (sqpmethod:
+    the exact Hessian, then the limited-memory one), appending each run to ``runs``; the first
+    accepted run, or None."""
+    level_entry, free_entry = entries
+    for entry in (level_entry,) if free_entry is level_entry else entries:
         runs.append(_run(entry, problem, x0, level=True))
         if runs[-1].ok:
-            kept = runs[-1]
+            return runs[-1]
+    return None
+
+
+def _phases(entries, model: "Model", problem: "sp.SerialProblem") -> tuple[_Run, int]:
+    """The level phase from the closed form, else the most-level one (module doc); returns the
+    run kept and the iterations of every run. ``entries``: the level phase's and the
+    most-level phase's solvers (:meth:`_Solvers.get`); the most-level phase starts from the
+    pose held now, or for sqpmethod from the NumPy search's most level pose."""
+    level_entry, free_entry = entries
+    cf = closed_form_pose(model, problem)
+    runs: list = []
+    kept = _level(entries, problem, cf.decision(), runs) if cf.feasible else None
+    if kept is not None:
+        return kept, sum(r.iterations for r in runs)
+    start = most_level_decision(model, problem) if free_entry is not level_entry else _pose_now(problem)
+    free = _run(free_entry, problem, start, level=False)
+    runs.append(free)
+    kept = free if free.ok else None
+    if not free.ok or math.atan(float(np.linalg.norm(free.x[sp.X_W]))) < RETRY_TILT:
+        # near level, or stopped short: the level phase from there (a failed most-level run's
+        # point is on the feet and near its answer; where the target is reachable, the level
+        # phase from it levels)
+        x0 = free.x.copy()
+        x0[sp.X_W] = 0.0
+        kept = _level(entries, problem, x0, runs) or kept
+    if kept is None:
+        raise SolverError(f"3-DOF levelling failed: the most level phase ended with {free.status} "
+                          f"(closed form: {cf.reason or 'inside the limits'})")
     return kept, sum(r.iterations for r in runs)
 
 
@@ -303,8 +362,8 @@ def solve_serial(model: "Model", joints, up, target_up=None, method: str = "ipop
         The gravity-up to read after the move (a commanded attitude, body frame); default
         body z.
     method : str
-        ``"ipopt"`` (the default; every case) or ``"sqp"`` (CasADi's sqpmethod with qrqp:
-        only where the closed form at the target lies inside the limits, see SQP_OPTIONS).
+        ``"ipopt"`` (the default) or ``"sqp"`` (CasADi's sqpmethod with qrqp, its most-level
+        phase with a limited-memory Hessian: see SQP_OPTIONS, SQP_FREE_OPTIONS).
     min_clearance : float
         Least height of the body's underside above the feet's plane, m.
 
@@ -327,9 +386,9 @@ def solve_serial(model: "Model", joints, up, target_up=None, method: str = "ipop
     if method not in SERIAL_METHODS:
         raise ValueError(f"method: expected one of {SERIAL_METHODS}, got {method!r}")
     problem = sp.make_problem(model, joints, up, target_up, min_clearance=min_clearance)
-    entry = _Solvers.get(model, _PLUGINS[method])
+    entries = (_Solvers.get(model, _PLUGINS[method]), _Solvers.get(model, _PLUGINS[method], free=True))
     t0 = time.perf_counter()
-    run, iterations = _phases(entry, model, problem)
+    run, iterations = _phases(entries, model, problem)
     elapsed = time.perf_counter() - t0
     return sp.finish(model, problem, run.x, solver_status=run.status, method=method,
                      iterations=iterations, solve_time=elapsed)

@@ -127,11 +127,17 @@ def _search(model: "Model", problem: "sp.SerialProblem", v, enough: float):
     return margin, pose_margin(model, problem, R, t)[1], R, t
 
 
-def _result(model: "Model", problem: "sp.SerialProblem", v, joints, t, status: str):
+def _decision(problem: "sp.SerialProblem", v, joints, t) -> np.ndarray:
+    """The NLP's decision vector of a pose: ``joints`` (6, 3), the body at ``t`` with the
+    attitude reading ``v`` (s left 0)."""
     x = np.zeros(sp.N_X)
-    x[sp.X_Q], x[sp.X_T] = joints.ravel(), t
+    x[sp.X_Q], x[sp.X_T] = np.asarray(joints).ravel(), t
     x[sp.X_W] = sp.gnomonic(problem.target_up, v)
-    return sp.finish(model, problem, x, solver_status=status, method="closed_form")
+    return x
+
+
+def _result(model: "Model", problem: "sp.SerialProblem", v, joints, t, status: str):
+    return sp.finish(model, problem, _decision(problem, v, joints, t), solver_status=status, method="closed_form")
 
 
 def level_moved(model: "Model", problem: "sp.SerialProblem"):
@@ -143,9 +149,8 @@ def level_moved(model: "Model", problem: "sp.SerialProblem"):
     return _result(model, problem, problem.target_up, joints, t, "closed form, the body moved")
 
 
-def most_level_moved(model: "Model", problem: "sp.SerialProblem"):
-    """The most level attitude along the geodesic from the attitude now for which a body
-    position keeps every joint inside its limits (bisection, :data:`STEPS`), at that position."""
+def _most_level_search(model: "Model", problem: "sp.SerialProblem"):
+    """(fraction of the turn, reading v, joints, t) of :func:`most_level_moved`."""
     turn = tilt.rotation_vector(problem.up, problem.target_up)
     lo, hi = 0.0, 1.0
     v_lo = problem.up
@@ -158,8 +163,25 @@ def most_level_moved(model: "Model", problem: "sp.SerialProblem"):
             lo, v_lo, best = mid, v, (joints, t)
         else:
             hi = mid
-    return _result(model, problem, v_lo, best[0], best[1],
+    return lo, v_lo, best[0], best[1]
+
+
+def most_level_moved(model: "Model", problem: "sp.SerialProblem"):
+    """The most level attitude along the geodesic from the attitude now for which a body
+    position keeps every joint inside its limits (bisection, :data:`STEPS`), at that position."""
+    lo, v, joints, t = _most_level_search(model, problem)
+    return _result(model, problem, v, joints, t,
                    f"closed form along the geodesic, the body moved ({lo:.4f} of the turn)")
+
+
+def most_level_decision(model: "Model", problem: "sp.SerialProblem") -> np.ndarray:
+    """:func:`most_level_moved`'s pose as the NLP's decision vector, s its smallest margin
+    (:func:`pose_margin`, clipped at 0): a start inside every joint limit, on the feet, near
+    the most level attitude (the SQP's most-level phase starts there)."""
+    _, v, joints, t = _most_level_search(model, problem)
+    x = _decision(problem, v, joints, t)
+    x[sp.X_S] = max(pose_margin(model, problem, tilt.rotation_between(v, problem.up), t)[0], 0.0)
+    return x
 
 
 #: Slack of :func:`broken_row`'s checks, in each row's own unit (m, or a fraction): the

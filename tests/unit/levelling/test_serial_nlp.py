@@ -17,7 +17,7 @@ from conftest import MODEL_PATH, ROOT
 from hexopt.levelling import serial_problem as sp
 from hexopt.levelling.attitude import up_from_paper_roll_pitch
 from hexopt.levelling.serial_closed_form import closed_form_pose
-from hexopt.levelling.serial_nlp import solve_serial
+from hexopt.levelling.serial_nlp import _kkt_holds, _Solvers, solve_serial
 from hexopt.levelling.stability import support_margin
 from hexopt.robot import serial_leg as sl
 from hexopt.robot import statics, tilt
@@ -145,6 +145,41 @@ def test_sqp_agrees_with_ipopt_inside_the_envelope(model, stance, slope, yaw):
     assert b.reachable
     check_solution(model, stance, up, b)
     assert b.min_margin == pytest.approx(a.min_margin, abs=1e-6)
+
+
+@pytest.mark.parametrize("slope, yaw", [(20.0, 60.0), (25.0, 30.0), (25.0, 150.0), (30.0, 90.0),
+                                         (33.0, 135.0), (36.0, 60.0), (40.0, 60.0)])
+def test_sqp_agrees_with_ipopt_beyond_the_closed_form_and_beyond_reach(model, stance, slope, yaw):
+    """Where the closed form about the centroid leaves the limits (the most-level phase runs)
+    and beyond reach: the same verdict, residual and margin as IPOPT's, every constraint held.
+    (Started from the pose held now with the exact Hessian, sqpmethod's most-level phase ended
+    short of its test in each of these.)"""
+    up = tilt.up_on_slope(slope * DEG, yaw * DEG)
+    assert not closed_form_pose(model, sp.make_problem(model, stance, up)).feasible or slope == 20.0
+    a, b = solve_serial(model, stance, up, method="ipopt"), solve_serial(model, stance, up, method="sqp")
+    assert b.status == a.status
+    assert b.residual_tilt == pytest.approx(a.residual_tilt, abs=1e-7)
+    check_solution(model, stance, up, b)
+    if a.reachable:
+        assert b.min_margin == pytest.approx(a.min_margin, abs=1e-5)
+
+
+def test_the_kkt_check_takes_an_optimum_and_refuses_a_feasible_point_short_of_it(model, stance):
+    """The acceptance of a point the solver stopped at short of its own test: IPOPT's level
+    optimum with its multipliers passes; the closed form's pose (feasible, on the feet, its
+    margin not the largest) fails with zero multipliers and with the optimum's."""
+    up = tilt.up_on_slope(8 * DEG, 45 * DEG)
+    problem = sp.make_problem(model, stance, up)
+    entry = _Solvers.get(model, "ipopt")
+    nlp, solver = entry[0], entry[1]
+    p = problem.parameters(0.0, 1.0)
+    x0 = closed_form_pose(model, problem).decision()
+    sol = solver(x0=x0, p=p, lbx=nlp.lbx_level, ubx=nlp.ubx_level, lbg=nlp.lbg, ubg=nlp.ubg)
+    x, lam_x, lam_g = (np.array(sol[k]).ravel() for k in ("x", "lam_x", "lam_g"))
+    assert _kkt_holds(entry, x, p, lam_x, lam_g, nlp.lbx_level, nlp.ubx_level)
+    assert x[sp.X_S] > x0[sp.X_S] + 1e-3  # the closed form's margin is not the optimum's
+    assert not _kkt_holds(entry, x0, p, 0 * lam_x, 0 * lam_g, nlp.lbx_level, nlp.ubx_level)
+    assert not _kkt_holds(entry, x0, p, lam_x, lam_g, nlp.lbx_level, nlp.ubx_level)
 
 
 @settings(max_examples=40, deadline=None)
