@@ -313,13 +313,14 @@ class ServoStall(Fault):
     """On the first move one knee servo stops halfway and stays there (a jammed gear; the
     Maestro has no feedback and reports the move done).
 
-    The knee is the one whose foot the first move raises most (the leg shortens): stalled,
-    that leg keeps carrying the body where it was and the body cannot take the commanded
-    attitude. (A stall on a lengthening leg leaves that foot short of the ground; the other
-    five feet then set the attitude as commanded, which no IMU can tell from a good move.)
-    On 3-DOF legs it is the joint, of all eighteen, whose own turn in the first move raises its
-    foot most (:func:`_serial_rises`); the first move is the first step of the body's path,
-    so that joint jams about where it stood.
+    The knee is the one whose foot the first move's command raises most (the leg shortens;
+    :func:`_rising_servo`): stalled, that leg keeps carrying the body where it was and the body
+    cannot take the commanded attitude. (A stall on a lengthening leg leaves that foot short of
+    the ground; the other five feet then set the attitude as commanded, which no IMU can tell
+    from a good move.) On 3-DOF legs it is the joint, of all eighteen, whose own commanded turn
+    in the first move raises its foot most; the first move is the first step of the body's
+    path, so that joint jams about where it stood. It stops halfway through its commanded turn,
+    counted from where its shaft stands.
     """
 
     name = "servo-stall"
