@@ -37,7 +37,6 @@ RESPONSE_FRACTION = 0.85
 RESPONSE_SHORTFALL_RAD = math.radians(1.0)
 
 
-
 @dataclass(frozen=True)
 class ResponseBound:
     """When a command's response is a fault: the progress below ``fraction`` of the predicted
@@ -53,7 +52,7 @@ UNCALIBRATED_BOUND = ResponseBound(RESPONSE_FRACTION, RESPONSE_SHORTFALL_RAD)
 #: the joints' kinematics, so once the servos' gains, offsets and the IMU are fitted the first
 #: correction of a 7.6 deg slope turns 1.012 +- 0.015 of its prediction (3200 runs of the twin
 #: benchmark's population, both build families, both controllers, 18-30 C; least 0.965,
-#: docs/faults.md "A jammed joint on a calibrated 3-DOF robot"): 95 % is 4 standard deviations
+#: docs/faults.md "A calibrated 3-DOF robot is judged tighter"): 95 % is 4 standard deviations
 #: below that. The shortfall counts from 0.4 deg: over six times the noise of the two
 #: measurements around a command (about 0.065 deg), so a correction smaller than that is never
 #: judged a fault. A rod-linkage robot keeps the wider bound: its calibrated first correction

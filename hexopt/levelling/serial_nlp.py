@@ -215,7 +215,8 @@ SQP_OPTIONS = {
 # Measured on the Freenove stance, 20-40 deg x 6 headings: from the pose held now with the
 # exact Hessian 6 of 30 solves ended "success", with both changes 24, every one within 1e-5
 # deg of IPOPT's residual; the other six were reachable slopes whose most-level run stopped
-# short within 0.11 deg of level, which the level phase from there then levels (_phases).
+# short within 0.11 deg of level, which the level phase from there then levels (_phases; one,
+# 20 deg at 60 deg, only with the KKT acceptance, _kkt_holds).
 SQP_FREE_OPTIONS = {**SQP_OPTIONS, "hessian_approximation": "limited-memory", "max_iter": 300}
 
 
@@ -224,13 +225,13 @@ class _Solvers:
     :attr:`KEEP` only, the oldest dropped first: a design sweep's worker builds one per
     candidate and never returns to an old one."""
 
-    _cache: dict[tuple[str, str], tuple[SerialNlp, "ca.Function", "ca.Function"]] = {}
+    _cache: dict[tuple[str, str], tuple[SerialNlp, "ca.Function", "ca.Function", "ca.Function"]] = {}
     KEEP = 8
 
     @classmethod
     def get(cls, model: "Model", plugin: str, free: bool = False):
-        """(nlp, solver, g) of ``plugin``; ``free``: sqpmethod's most-level phase's own
-        (:data:`SQP_FREE_OPTIONS`; IPOPT runs both phases with one)."""
+        """(nlp, solver, g, dL: the Lagrangian's gradient) of ``plugin``; ``free``: sqpmethod's
+        most-level phase's own (:data:`SQP_FREE_OPTIONS`; IPOPT runs both phases with one)."""
         free = free and plugin == "sqpmethod"
         key = (model.sha256, plugin + ("-free" if free else ""))
         if key not in cls._cache:
