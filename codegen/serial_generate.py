@@ -42,8 +42,9 @@ import numpy as np
 from hexopt.codegen.generate import C_REAL, Generated
 from hexopt.compiled import serial_abi as abi
 from hexopt.levelling import serial_problem as sp
+from hexopt.levelling.kkt import kkt_residuals
 from hexopt.levelling.serial_closed_form import FEASIBLE_TOL, closed_form_expr
-from hexopt.levelling.serial_nlp import ACCEPT_VIOLATION, SQP_OPTIONS, ReducedLevelNlp, reduced_level_nlp
+from hexopt.levelling.serial_nlp import KKT_ACCEPT, SQP_OPTIONS, ReducedLevelNlp, reduced_level_nlp
 
 if TYPE_CHECKING:
     from hexopt.robot.model import Model
@@ -51,7 +52,7 @@ if TYPE_CHECKING:
 #: The C wrapper's acceptance of the SQP's answer: the constraints as ``solve_serial``
 #: accepts them (m, or normalised), the Lagrangian's gradient and the complementarity in the
 #: objective's units (the margin s, 0 … 0.5).
-TOLERANCES = {"feasible_tol": FEASIBLE_TOL, "acc_pr": ACCEPT_VIOLATION, "acc_du": 1e-6, "acc_comp": 1e-6}
+TOLERANCES = {"feasible_tol": FEASIBLE_TOL, **KKT_ACCEPT}
 #: The QP solver of the generated SQP: DAQP, a dense dual active-set method (vendored,
 #: codegen/c/third_party/daqp). The reduced level phase's QPs are dense (4 variables, every
 #: constraint touching the body position): a dense factorisation of a 4 × 4 Hessian suits
@@ -74,24 +75,10 @@ def solver_options(precision: str = "double") -> dict:
 def kkt_function(nlp: ReducedLevelNlp) -> ca.Function:
     """(x, p, lam_x, lam_g) -> max violation of the reduced level phase's bounds and
     constraints and of the feet's residuals (m: a foot beyond reach, where the law of cosines
-    was clamped), max |∇ₓ Lagrangian|, max complementarity (lam times the distance to the
-    bound it pushes against, capped at 1; CasADi's signs: lam > 0 at an upper bound)."""
-    x, p = nlp.x, nlp.p
-    lam_x = ca.SX.sym("lam_x", x.numel())
-    lam_g = ca.SX.sym("lam_g", nlp.g.numel())
-    lbx, ubx, lbg, ubg = (ca.DM(v) for v in (nlp.lbx, nlp.ubx, nlp.lbg, nlp.ubg))
-    g = nlp.g
-    grad = ca.gradient(nlp.f + ca.dot(lam_g, g), x) + lam_x
-    viol = ca.vertcat(ca.fmax(lbx - x, 0), ca.fmax(x - ubx, 0), ca.fmax(lbg - g, 0), ca.fmax(g - ubg, 0),
-                      ca.fabs(nlp.feet))
-
-    def comp(lam, v, lo, hi):
-        return (ca.fmax(lam, 0) * ca.fmin(ca.fmax(hi - v, 0), 1)
-                + ca.fmax(-lam, 0) * ca.fmin(ca.fmax(v - lo, 0), 1))
-
-    comps = ca.vertcat(comp(lam_x, x, lbx, ubx), comp(lam_g, g, lbg, ubg))
-    return ca.Function(abi.KKT, [x, p, lam_x, lam_g], [ca.mmax(viol), ca.norm_inf(grad), ca.mmax(comps)],
-                       ["x", "p", "lam_x", "lam_g"], ["pr_inf", "du_inf", "comp_inf"])
+    was clamped), max |∇ₓ Lagrangian|, max complementarity
+    (:func:`hexopt.levelling.kkt.kkt_residuals`)."""
+    return kkt_residuals(abi.KKT, nlp.x, nlp.p, nlp.f, nlp.g, nlp.lbx, nlp.ubx, nlp.lbg, nlp.ubg,
+                         extra_violation=(nlp.feet,))
 
 
 def closed_form_function(model: "Model") -> ca.Function:

@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hexopt.errors import SolverError
+from hexopt.levelling.kkt import kkt_residuals, within
 from hexopt.levelling.layout import (N_G, N_LEGS, N_P, N_X, P_DOWNHILL, P_HIPS, P_KNEES_NOW,
                                      P_TARGET, X_C, X_KNEES, X_U)
 from hexopt.levelling.problem import LevellingResult, effective_knees, finish, make_problem
@@ -293,30 +294,10 @@ KKT_ACCEPT = {"acc_pr": 1e-10, "acc_du": 1e-8, "acc_comp": 1e-8}
 
 
 def kkt_function(nlp: LevellingNlp, name: str = "levelling_kkt") -> "ca.Function":
-    """(x, p, lam_x, lam_g) -> max primal violation, max |∇ₓ Lagrangian|, max complementarity.
-
-    CasADi's sign convention: lam > 0 at an active upper bound, < 0 at an active lower one.
-    Complementarity is lam times the distance to the bound it pushes against (capped at 1,
-    so a free variable's infinite bound cannot turn a rounding-size multiplier into a large
-    product). The constraints are equalities g = 0.
-    """
-    x, p = nlp.x, nlp.p
-    lam_x = ca.SX.sym("lam_x", x.numel())
-    lam_g = ca.SX.sym("lam_g", nlp.g.numel())
-    lbx, ubx = ca.DM(nlp.lbx), ca.DM(nlp.ubx)
-    zero = ca.DM.zeros(nlp.g.numel())
-    g = nlp.g
-    grad = ca.gradient(nlp.f + ca.dot(lam_g, g), x) + lam_x
-    viol = ca.vertcat(ca.fmax(lbx - x, 0), ca.fmax(x - ubx, 0), ca.fmax(zero - g, 0), ca.fmax(g - zero, 0))
-
-    def comp(lam, v, lo, hi):
-        return (ca.fmax(lam, 0) * ca.fmin(ca.fmax(hi - v, 0), 1)
-                + ca.fmax(-lam, 0) * ca.fmin(ca.fmax(v - lo, 0), 1))
-
-    comps = ca.vertcat(comp(lam_x, x, lbx, ubx), comp(lam_g, g, zero, zero))
-    return ca.Function(name, [x, p, lam_x, lam_g],
-                       [ca.mmax(viol), ca.norm_inf(grad), ca.mmax(comps)],
-                       ["x", "p", "lam_x", "lam_g"], ["pr_inf", "du_inf", "comp_inf"])
+    """(x, p, lam_x, lam_g) -> max primal violation, max |∇ₓ Lagrangian|, max complementarity
+    (:func:`hexopt.levelling.kkt.kkt_residuals`; the constraints are equalities g = 0)."""
+    zero = np.zeros(nlp.g.numel())
+    return kkt_residuals(name, nlp.x, nlp.p, nlp.f, nlp.g, nlp.lbx, nlp.ubx, zero, zero)
 
 
 _KKT_CACHE: dict[int, tuple[LevellingNlp, "ca.Function"]] = {}
@@ -327,6 +308,4 @@ def kkt_accepts(nlp: LevellingNlp, sol: dict, p) -> bool:
     entry = _KKT_CACHE.get(id(nlp))
     if entry is None or entry[0] is not nlp:  # the NLP is kept alive, so its id stays its own
         entry = _KKT_CACHE[id(nlp)] = (nlp, kkt_function(nlp))
-    kkt = entry[1]
-    pr, du, comp = (float(v) for v in kkt(sol["x"], p, sol["lam_x"], sol["lam_g"]))
-    return pr <= KKT_ACCEPT["acc_pr"] and du <= KKT_ACCEPT["acc_du"] and comp <= KKT_ACCEPT["acc_comp"]
+    return within(entry[1], sol, p, KKT_ACCEPT)

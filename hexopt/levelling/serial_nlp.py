@@ -27,7 +27,7 @@ One NLP, two phases told apart by the bounds on w and the weights (a, b) in p:
   the body moved); otherwise the result is "beyond reach".
 
 A point a solver stops at without calling it a success is accepted when it meets every
-constraint and the KKT conditions with the solver's multipliers (:func:`_kkt_holds`).
+constraint and the KKT conditions with the solver's multipliers (:data:`KKT_ACCEPT`).
 
 The tie-break ε (:data:`~hexopt.levelling.serial_problem.REGULARISER`) makes the max-min's
 solution unique: with one margin binding, the body position keeps free directions.
@@ -44,6 +44,7 @@ import numpy as np
 
 from hexopt.errors import SolverError
 from hexopt.levelling import serial_problem as sp
+from hexopt.levelling.kkt import kkt_residuals, within
 from hexopt.levelling.serial_problem import level_constraints  # noqa: F401 - the NLP's rows, public here too
 from hexopt.levelling.serial_closed_form import closed_form_pose
 from hexopt.levelling.serial_reach import most_level_decision
@@ -72,11 +73,12 @@ MARGIN_TIE = 1e-6
 RETRY_TILT = 1e-3
 #: Largest constraint violation of a point accepted as a solution (m, or normalised).
 ACCEPT_VIOLATION = 1e-8
-#: A point the solver did not call a success is accepted when the Lagrangian's gradient is
-#: within this (its objective's units per unit of x: the margin s and the attitude w are O(1))
-#: and no multiplier larger than this pulls off a bound it does not hold to KKT_ACTIVE.
-KKT_TOL = 1e-6
-KKT_ACTIVE = 1e-7
+#: A point the solver did not call a success is accepted when its KKT residuals
+#: (:func:`hexopt.levelling.kkt.kkt_residuals`) are within these: the constraints as
+#: :data:`ACCEPT_VIOLATION`, the Lagrangian's gradient and the complementarity in the
+#: objective's units (the margin s and the attitude w are O(1)). The C of the level phase
+#: accepts its SQP's answer by the same (codegen/serial_generate.py).
+KKT_ACCEPT = {"acc_pr": ACCEPT_VIOLATION, "acc_du": 1e-6, "acc_comp": 1e-6}
 #: Body translation bound, m (the legs reach far less; keeps the variable bounded).
 _T_BOUND = 0.5
 
@@ -216,7 +218,7 @@ SQP_OPTIONS = {
 # exact Hessian 6 of 30 solves ended "success", with both changes 24, every one within 1e-5
 # deg of IPOPT's residual; the other six were reachable slopes whose most-level run stopped
 # short within 0.11 deg of level, which the level phase from there then levels (_phases; one,
-# 20 deg at 60 deg, only with the KKT acceptance, _kkt_holds).
+# 20 deg at 60 deg, only with the KKT acceptance, KKT_ACCEPT).
 SQP_FREE_OPTIONS = {**SQP_OPTIONS, "hessian_approximation": "limited-memory", "max_iter": 300}
 
 
@@ -225,12 +227,12 @@ class _Solvers:
     :attr:`KEEP` only, the oldest dropped first: a design sweep's worker builds one per
     candidate and never returns to an old one."""
 
-    _cache: dict[tuple[str, str], tuple[SerialNlp, "ca.Function", "ca.Function", "ca.Function"]] = {}
+    _cache: dict[tuple[str, str], tuple[SerialNlp, "ca.Function", "ca.Function", dict]] = {}
     KEEP = 8
 
     @classmethod
     def get(cls, model: "Model", plugin: str, free: bool = False):
-        """(nlp, solver, g, dL: the Lagrangian's gradient) of ``plugin``; ``free``: sqpmethod's
+        """(nlp, solver, g, {level phase?: its KKT residuals}) of ``plugin``; ``free``: sqpmethod's
         most-level phase's own (:data:`SQP_FREE_OPTIONS`; IPOPT runs both phases with one)."""
         free = free and plugin == "sqpmethod"
         key = (model.sha256, plugin + ("-free" if free else ""))
@@ -241,10 +243,10 @@ class _Solvers:
             opts = IPOPT_OPTIONS if plugin == "ipopt" else SQP_FREE_OPTIONS if free else SQP_OPTIONS
             solver = ca.nlpsol(f"serial_levelling_{plugin}", plugin, nlp.as_dict(), opts)
             g = ca.Function("serial_levelling_g", [nlp.x, nlp.p], [nlp.g])
-            lam_g = ca.SX.sym("lam_g", nlp.g.shape[0])
-            dl = ca.Function("serial_levelling_dL", [nlp.x, nlp.p, lam_g],
-                             [ca.gradient(nlp.f + ca.dot(lam_g, nlp.g), nlp.x)])
-            cls._cache[key] = (nlp, solver, g, dl)
+            kkt = {level: kkt_residuals(f"serial_levelling_kkt_{'level' if level else 'free'}", nlp.x, nlp.p,
+                                        nlp.f, nlp.g, *_phase_bounds(nlp, level), nlp.lbg, nlp.ubg)
+                   for level in (True, False)}
+            cls._cache[key] = (nlp, solver, g, kkt)
         return cls._cache[key]
 
 
@@ -264,25 +266,15 @@ def _violation(nlp: SerialNlp, g_fn, x: np.ndarray, p: np.ndarray, lbx, ubx) -> 
     return float(max(np.max(lbx - x), np.max(x - ubx), np.max(nlp.lbg - g), np.max(g - nlp.ubg), 0.0))
 
 
-def _kkt_holds(entry, x, p, lam_x, lam_g, lbx, ubx) -> bool:
-    """First-order optimality at ``x`` with the solver's multipliers: the Lagrangian's
-    gradient (CasADi's sign convention, f + λ_gᵀ g + λ_xᵀ x) within :data:`KKT_TOL`, and
-    each multiplier larger than that only on a bound it holds to :data:`KKT_ACTIVE` (positive
-    on an upper bound, negative on a lower one)."""
-    nlp, _, g_fn, dl = entry
-    if np.max(np.abs(np.array(dl(x, p, lam_g)).ravel() + lam_x)) > KKT_TOL:
-        return False
-    g = np.array(g_fn(x, p)).ravel()
-    for value, lam, lo, hi in ((x, lam_x, lbx, ubx), (g, lam_g, nlp.lbg, nlp.ubg)):
-        if np.any((lam > KKT_TOL) & (value < hi - KKT_ACTIVE)) or np.any((lam < -KKT_TOL) & (value > lo + KKT_ACTIVE)):
-            return False
-    return True
+def _phase_bounds(nlp: SerialNlp, level: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(lbx, ubx) of the level phase (w fixed at 0) or the most-level one."""
+    return (nlp.lbx_level, nlp.ubx_level) if level else (nlp.lbx_free, nlp.ubx_free)
 
 
 def _run(entry, problem: "sp.SerialProblem", x0: np.ndarray, level: bool) -> _Run:
     """Solve one phase from ``x0``: level (w = 0, maximise s) or most level."""
-    nlp, solver, g_fn, _ = entry
-    lbx, ubx = (nlp.lbx_level, nlp.ubx_level) if level else (nlp.lbx_free, nlp.ubx_free)
+    nlp, solver, g_fn, kkt = entry
+    lbx, ubx = _phase_bounds(nlp, level)
     p = problem.parameters(0.0, 1.0) if level else problem.parameters(1.0, MARGIN_TIE)
     x0 = np.clip(x0, lbx, ubx)
     sol = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
@@ -294,7 +286,7 @@ def _run(entry, problem: "sp.SerialProblem", x0: np.ndarray, level: bool) -> _Ru
     # its regularised Hessian) when it meets the constraints and the KKT conditions.
     ok = _violation(nlp, g_fn, x, p, lbx, ubx) <= ACCEPT_VIOLATION
     if ok and not stats.get("success", False):
-        ok = _kkt_holds(entry, x, p, np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel(), lbx, ubx)
+        ok = within(kkt[level], sol, p, KKT_ACCEPT)
         status += " (KKT check passed)" if ok else ""
     return _Run(x=x, ok=ok, status=status, iterations=int(stats.get("iter_count", 0)))
 

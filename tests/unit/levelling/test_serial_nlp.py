@@ -17,7 +17,8 @@ from conftest import MODEL_PATH, ROOT
 from hexopt.levelling import serial_problem as sp
 from hexopt.levelling.attitude import up_from_paper_roll_pitch
 from hexopt.levelling.serial_closed_form import closed_form_pose
-from hexopt.levelling.serial_nlp import _kkt_holds, _Solvers, solve_serial
+from hexopt.levelling.kkt import within
+from hexopt.levelling.serial_nlp import KKT_ACCEPT, _Solvers, solve_serial
 from hexopt.levelling.stability import support_margin
 from hexopt.robot import serial_leg as sl
 from hexopt.robot import statics, tilt
@@ -170,16 +171,15 @@ def test_the_kkt_check_takes_an_optimum_and_refuses_a_feasible_point_short_of_it
     margin not the largest) fails with zero multipliers and with the optimum's."""
     up = tilt.up_on_slope(8 * DEG, 45 * DEG)
     problem = sp.make_problem(model, stance, up)
-    entry = _Solvers.get(model, "ipopt")
-    nlp, solver = entry[0], entry[1]
+    nlp, solver, _, kkt = _Solvers.get(model, "ipopt")
     p = problem.parameters(0.0, 1.0)
     x0 = closed_form_pose(model, problem).decision()
     sol = solver(x0=x0, p=p, lbx=nlp.lbx_level, ubx=nlp.ubx_level, lbg=nlp.lbg, ubg=nlp.ubg)
     x, lam_x, lam_g = (np.array(sol[k]).ravel() for k in ("x", "lam_x", "lam_g"))
-    assert _kkt_holds(entry, x, p, lam_x, lam_g, nlp.lbx_level, nlp.ubx_level)
+    assert within(kkt[True], {"x": x, "lam_x": lam_x, "lam_g": lam_g}, p, KKT_ACCEPT)
     assert x[sp.X_S] > x0[sp.X_S] + 1e-3  # the closed form's margin is not the optimum's
-    assert not _kkt_holds(entry, x0, p, 0 * lam_x, 0 * lam_g, nlp.lbx_level, nlp.ubx_level)
-    assert not _kkt_holds(entry, x0, p, lam_x, lam_g, nlp.lbx_level, nlp.ubx_level)
+    assert not within(kkt[True], {"x": x0, "lam_x": 0 * lam_x, "lam_g": 0 * lam_g}, p, KKT_ACCEPT)
+    assert not within(kkt[True], {"x": x0, "lam_x": lam_x, "lam_g": lam_g}, p, KKT_ACCEPT)
 
 
 @settings(max_examples=40, deadline=None)
