@@ -113,12 +113,19 @@ class Expectation:
     pose_version : int
         The pose ledger's version when the command was sent: a pose changed behind the loop's
         back since (a re-sync) voids the prediction.
+    rigid_after : (3,) array or None
+        Gravity-up after the command as rigid legs predict it (the leveller's frame), when the
+        command was aimed for the knees' sag (:mod:`hexopt.levelling.sag_aim`); None otherwise.
+        A healthy body turns between the rigid and the loaded prediction (the sag's change over
+        the move lies between none and the calibrated model's), so the fault test takes the
+        lesser turn of the two (:func:`judge`).
     """
 
     up_before: np.ndarray
     residual: float
     stderr_before: float
     pose_version: int = 0
+    rigid_after: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -163,22 +170,34 @@ def judge(expect: Expectation, up_after, stderr_after: float, *, damping: bool =
     if size <= 0:
         return None
     along = float(measured @ predicted) / size  # rad of the predicted turn that happened
-    shortfall = size - along
     out = Response()
     noise = math.hypot(expect.stderr_before, stderr_after)
     if damping and along > size and size >= DAMPING_MIN_SIGMAS * noise:
         scale = max(DAMPING_MIN, size / along)
         out = Response(scale, f"; damped to {100 * scale:.0f} %: the last correction "
                               f"overshot ({100 * along / size:.0f} % of its predicted turn)")
-    if shortfall > bound.shortfall_rad and along < bound.fraction * size:
+    least, rigid = _least_turn(expect, before, predicted, size)
+    if least - along > bound.shortfall_rad and along < bound.fraction * least:
         raise BodyResponseError(
             f"the body did not respond as commanded: the solve predicted a tilt change of "
             f"{math.degrees(size):.2f} deg (from {math.degrees(tilt_before):.2f} to "
-            f"{math.degrees(expect.residual):.2f} deg), the IMU measured {math.degrees(along):+.2f} deg "
-            f"of it ({100 * along / size:.0f} %; tilt now "
+            f"{math.degrees(expect.residual):.2f} deg{rigid}), the IMU measured {math.degrees(along):+.2f} deg "
+            f"of it ({100 * along / least:.0f} %; tilt now "
             f"{math.degrees(float(np.linalg.norm(after))):.2f} deg): a stalled or unpowered servo, "
-            f"a leg that slipped or lost the ground, or a calibration far off", size, along / size)
+            f"a leg that slipped or lost the ground, or a calibration far off", least, along / least)
     return out
+
+
+def _least_turn(expect: Expectation, before, predicted, size: float) -> tuple[float, str]:
+    """The turn a healthy body makes at least, rad along ``predicted`` (the loaded
+    prediction's change, ``size`` long): the lesser of it and the rigid legs' prediction
+    (:attr:`Expectation.rigid_after`), and words naming the rigid one when it is the lesser."""
+    if expect.rigid_after is None:
+        return size, ""
+    rigid = float((tilt_vector(expect.rigid_after) - before) @ predicted) / size
+    if not 0.0 < rigid < size:
+        return size, ""
+    return rigid, f"; {math.degrees(rigid):.2f} deg with rigid legs"
 
 
 def missing_turns(model, knees0, hips0, knees1, hips1, up_before, up_after, sag) -> np.ndarray:

@@ -94,6 +94,18 @@ class RodLinkageMoves:
         """Command the decision's pose as it is (the give-up's most level pose)."""
         self.session.commander.command(decision.knees, decision.hips)
 
+    def rigid_prediction(self, decision, k: float, up):
+        """Gravity-up (``up``'s frame) after commanding ``decision`` ``k`` of the way, as rigid
+        legs predict it, when the run aims for the knees' sag (the response's least turn,
+        :attr:`hexopt.levelling.response.Expectation.rigid_after`); None when it does not."""
+        from hexopt.levelling.sag_aim import predicted_up
+
+        ses, led = self.session, self.session.ledger
+        if ses.sag is None:
+            return None
+        knees = led.knees + k * (np.asarray(decision.knees, float) - led.knees)
+        return predicted_up(ses.model, led.knees, led.hips, knees, decision.hips, up, None)
+
     def missing(self, before, up_before, up_after) -> np.ndarray:
         """Each knee's missing turn of the command from ``before`` (:meth:`snapshot`), rad
         (:func:`hexopt.levelling.response.missing_turns`)."""
@@ -203,6 +215,10 @@ class SerialMoves(RodLinkageMoves):
         shift = float(np.linalg.norm(res.body_position)) * k
         ses.commander.command_path(poses, base_rate=base_rate, freeze_filter=freeze_filter,
                                    note=f"; the body turned {np.degrees(turn):.3f} deg and moved {shift * 1e3:.1f} mm")
+
+    def rigid_prediction(self, decision, k: float, up):
+        """None: no sag aim on these legs, the prediction is the kinematics' alone."""
+        return None
 
     def _check(self, q) -> None:
         """The servo map's joint and pulse limits of one pose (ServoLimitError)."""

@@ -35,12 +35,15 @@ class ResponseTracker:
         self.response = Response()
         self.edge = False  # the pending command is at the edge of reach (:meth:`check`)
 
-    def expect_turn(self, up_before, residual: float, stderr_before: float, edge: bool = False) -> None:
+    def expect_turn(self, up_before, residual: float, stderr_before: float, edge: bool = False,
+                    rigid_after=None) -> None:
         """A command predicted to leave ``residual`` rad of tilt from ``up_before`` is sent
         (``edge``: at the edge of reach, once the run made an edge attempt,
-        :attr:`hexopt.levelling.leveller.Decision.edge`)."""
+        :attr:`hexopt.levelling.leveller.Decision.edge`; ``rigid_after``: the rigid legs'
+        prediction of a command aimed for the sag, :attr:`Expectation.rigid_after`)."""
         self.expect = Expectation(np.asarray(up_before, float), float(residual), stderr_before,
-                                  self.ledger.version)
+                                  self.ledger.version,
+                                  None if rigid_after is None else np.asarray(rigid_after, float))
         self.edge = edge
 
     def check(self, up_after, stderr_after: float) -> str | None:
@@ -160,7 +163,8 @@ class LevelJob:
         edge_note, self.edge_note = self.edge_note, ""
         session.recorder.event("solve", decision.reason + decision.result.note + self.tracker.response.note
                                + edge_note, roll, pitch)
-        self.tracker.expect_turn(est.up_body, residual, est.stderr_rad, edge=self.leveller.edge_attempts > 0)
+        self.tracker.expect_turn(est.up_body, residual, est.stderr_rad, edge=self.leveller.edge_attempts > 0,
+                                 rigid_after=self.moves.rigid_prediction(decision, k, est.up_body))
         self._move = (self.moves.snapshot(), m.up_body, led.version)
         # a ground turning under a still body is "still"
         self.moves.correct(decision, k, m.window_rate)

@@ -3,6 +3,7 @@ evidence of which knee did not move."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -64,6 +65,40 @@ def test_the_tight_bound_never_judges_a_correction_within_its_shortfall():
     judge(expect, _up(0.35 * DEG), 1e-4, bound=CALIBRATED_SERIAL_BOUND)
     with pytest.raises(BodyResponseError):
         judge(Expectation(_up(0.5 * DEG), 0.0, 1e-4), _up(0.5 * DEG), 1e-4, bound=CALIBRATED_SERIAL_BOUND)
+
+
+@pytest.mark.parametrize("turned_deg, fault", [
+    (7.6, False),   # as the loaded model predicted
+    (6.0, False),   # 79 % of the loaded prediction, 91 % of the rigid one: knees that sagged less
+    (5.3, True),    # 80 % of the rigid legs' turn and 1.3 deg short of it: a knee that did not move
+    (2.0, True)])
+def test_a_command_aimed_for_the_sag_is_judged_by_the_lesser_of_the_two_predictions(turned_deg, fault):
+    """The sag aim commands a 7.6 deg correction the calibrated (loaded) model predicts to level
+    the body, which rigid legs predict to turn 6.6 deg (a long thigh's knees: the loaded model
+    puts 16 % of the turn in the sag's change). A body whose knees sag less than the model says
+    turns between the two; only below the rigid legs' turn is it a fault."""
+    expect = Expectation(_up(7.6 * DEG), 0.0, 1e-4, rigid_after=_up(1.0 * DEG))
+    after = _up((7.6 - turned_deg) * DEG)
+    if fault:
+        with pytest.raises(BodyResponseError, match="6.60 deg with rigid legs") as exc:
+            judge(expect, after, 1e-4)
+        assert exc.value.predicted == pytest.approx(6.6 * DEG, rel=1e-9)
+        assert exc.value.fraction == pytest.approx(turned_deg / 6.6, rel=1e-9)
+    else:
+        judge(expect, after, 1e-4)
+    if turned_deg == 6.0:  # without the rigid prediction the same turn is a fault
+        with pytest.raises(BodyResponseError):
+            judge(dataclasses.replace(expect, rigid_after=None), after, 1e-4)
+
+
+@pytest.mark.parametrize("rigid_deg", [8.0, 7.6, -0.5])
+def test_a_rigid_prediction_of_more_turn_or_none_leaves_the_loaded_one(rigid_deg):
+    """Rigid legs predicting the loaded turn or more (``rigid_after`` past level: 8 deg turned),
+    or a turn the wrong way, give no lesser bound: the loaded prediction judges."""
+    after = _up(1.6 * DEG)  # 6.0 of 7.6 deg: a fault against the loaded prediction
+    rigid = _up((7.6 - rigid_deg) * DEG) if rigid_deg != 8.0 else _up(-0.4 * DEG)
+    with pytest.raises(BodyResponseError, match=r"7\.60 deg \(from 7\.60 to 0\.00 deg\)"):
+        judge(Expectation(_up(7.6 * DEG), 0.0, 1e-4, rigid_after=rigid), after, 1e-4)
 
 
 @pytest.mark.parametrize("jammed", range(6))
