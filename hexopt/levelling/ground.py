@@ -147,7 +147,7 @@ class Sag:
     com_xy: tuple[float, float]
 
 
-def feet_normal(model: "Model", knees, hips, stance=None, sag: Sag | None = None) -> np.ndarray:
+def feet_normal(model: "Model", knees, hips, stance=None, sag: Sag | None = None, up=None) -> np.ndarray:
     """Unit normal (z ≥ 0) of the plane through the feet in ``stance``, body frame.
 
     Parameters
@@ -161,6 +161,10 @@ def feet_normal(model: "Model", knees, hips, stance=None, sag: Sag | None = None
         The feet's sag under load: the plane is then the one the loaded feet stand on, the
         calibration's measurement model (:func:`hexopt.robot.loaded_feet.plane_normal`,
         the same rule); None: the least-squares plane through the unloaded feet.
+    up : array_like, shape (3,), optional
+        Gravity-up, body frame: with ``sag``, the weight acts along it, through the centre of
+        mass (:func:`gravity_footprint`); None: along body z (the calibration's poses, tilted
+        by at most 2°, and the sag aim's).
     """
     mask = _stance_mask(stance, len(model.legs))
     tips = kin.feet(model, knees, hips)[mask]
@@ -170,8 +174,24 @@ def feet_normal(model: "Model", knees, hips, stance=None, sag: Sag | None = None
     k, h = np.asarray(knees, float)[mask], np.asarray(hips, float)[mask]
     weights = [loaded_feet.foot_weight(model.linkage, leg, float(a), float(b)) for leg, a, b in zip(legs, k, h)]
     kappa = float(sag.compliance)
-    load = (kappa, kappa * float(sag.com_xy[0]), kappa * float(sag.com_xy[1]))
+    com = np.asarray(sag.com_xy, float) if up is None else gravity_footprint(sag.com_xy, tips, up)
+    load = (kappa, kappa * float(com[0]), kappa * float(com[1]))
     return np.array(loaded_feet.plane_normal([tuple(map(float, t)) for t in tips], weights, load), dtype=float)
+
+
+def gravity_footprint(com_xy, tips, up) -> np.ndarray:
+    """Where the weight's line of action meets the feet's height, x and y in the body frame, m.
+
+    The centre of mass stands at ``com_xy`` (m, body frame) at the body origin's height
+    [assumed: the model file gives no height for it], the feet ``tips`` (n, 3) below it; the
+    weight acts along −``up``. With the body tilted by α against gravity the footprint moves
+    downhill by the height × tan α: 12 mm at 7.6° for the reference robot standing 93 mm
+    over its feet, which loads the downhill knees more (on the as-built twin the stance on a
+    7.6° slope tilts 0.267° further downhill than on the flat; this footprint predicts 0.262°).
+    """
+    u = tilt.unit(up)
+    height = -float(np.mean(np.asarray(tips, float)[:, 2]))
+    return np.asarray(com_xy, float) - height * u[:2] / u[2]
 
 
 def estimate_ground(model: "Model", knees, hips, up, stance=None, *, sag: Sag | None = None,
@@ -188,8 +208,8 @@ def estimate_ground(model: "Model", knees, hips, up, stance=None, *, sag: Sag | 
     stance : array_like of bool, shape (6,), optional
         Which feet stand on the ground (default all six; at least three).
     sag : Sag, optional
-        The feet's sag under load (a calibration's :meth:`~hexopt.calibration.file.Calibration.sag`);
-        None: rigid legs.
+        The feet's sag under load (a calibration's :meth:`~hexopt.calibration.file.Calibration.sag`),
+        the weight along ``up`` (:func:`gravity_footprint`); None: rigid legs.
     min_inclination_deg : float, optional
         See :func:`ground_from_normal`.
 
@@ -197,7 +217,7 @@ def estimate_ground(model: "Model", knees, hips, up, stance=None, *, sag: Sag | 
     -------
     GroundEstimate
     """
-    return ground_from_normal(feet_normal(model, knees, hips, stance, sag), up,
+    return ground_from_normal(feet_normal(model, knees, hips, stance, sag, up), up,
                               min_inclination_deg=min_inclination_deg)
 
 

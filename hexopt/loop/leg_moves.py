@@ -79,7 +79,7 @@ class RodLinkageMoves:
         return dataclasses.replace(decision, knees=None, hips=None, **changes)
 
     def snapshot(self):
-        """The pose held, for :meth:`missing`: (knees, hips)."""
+        """The pose held, for :meth:`missing` and :meth:`standing`: (knees, hips)."""
         led = self.session.ledger
         return led.knees.copy(), led.hips.copy()
 
@@ -125,13 +125,14 @@ class RodLinkageMoves:
         order = probe_order(suspicion, np.asarray(decision.knees, float) - ses.ledger.knees)
         return probe_knees(ses, up_body, ses.now(), order), ""
 
-    def standing(self, up):
-        """(inclination deg, yaw deg, stability margin mm) at the end
-        (:func:`hexopt.levelling.stability.standing_figures`)."""
+    def standing(self, up, pose=None):
+        """(inclination deg, yaw deg, stability margin mm) standing at ``pose`` (:meth:`snapshot`;
+        None: the pose held) under ``up`` (:func:`hexopt.levelling.stability.standing_figures`)."""
         from hexopt.levelling.stability import standing_figures
 
         ses = self.session
-        return standing_figures(ses.model, ses.ledger.knees, ses.ledger.hips, up,
+        knees, hips = (ses.ledger.knees, ses.ledger.hips) if pose is None else pose
+        return standing_figures(ses.model, knees, hips, up,
                                 sag=None if ses.calibration is None else ses.calibration.sag())
 
 
@@ -240,15 +241,15 @@ class SerialMoves(RodLinkageMoves):
         order = probe_order(suspicion, np.asarray(decision.joints, float)[:, k] - ses.ledger.q[:, k])
         return probe_legs(ses, up_body, ses.now(), order, self.BUDGET_S), ""
 
-    def standing(self, up):
-        """(inclination deg, yaw deg, stability margin mm) at the end, from the feet of the
-        joints held (:func:`hexopt.levelling.ground.ground_from_normal` of their plane,
-        :func:`hexopt.levelling.stability.support_margin`); None where ``up`` or the pose is
-        unusable (the summary is finished after faults too):
+    def standing(self, up, pose=None):
+        """(inclination deg, yaw deg, stability margin mm) standing at ``pose`` (:meth:`snapshot`;
+        None: the joints held), from its feet (:func:`hexopt.levelling.ground.ground_from_normal`
+        of their plane, :func:`hexopt.levelling.stability.support_margin`); None where ``up`` or
+        the pose is unusable (the summary is finished after faults too):
         :func:`hexopt.levelling.stability.serial_standing_figures`."""
         from hexopt.levelling.stability import serial_standing_figures
 
-        return serial_standing_figures(self.session.model, self.session.ledger.q, up)
+        return serial_standing_figures(self.session.model, self.session.ledger.q if pose is None else pose, up)
 
 
 def leg_moves(session):

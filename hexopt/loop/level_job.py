@@ -108,6 +108,8 @@ class LevelJob:
         """One still measurement (:meth:`Meter.measure_up`), remembered as the last up."""
         m = session.meter.measure_up(session.band, session.frame, self.leveller, session.commander.resync)
         session.last_up = m.up_body
+        if session.first_up is None:
+            session.first_up = (m.up_body, self.moves.snapshot())
         return m
 
     def run(self, session) -> None:

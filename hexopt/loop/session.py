@@ -121,6 +121,9 @@ class Session:
         self.t_start = None
         #: The last measured gravity-up (body frame), None before the first measurement.
         self.last_up = None
+        #: (gravity-up, body frame; the pose held: :meth:`moves.snapshot`) of the run's first
+        #: still measurement, before anything moved; None before it.
+        self.first_up = None
 
     def _apply_clock(self, model, servo_map, servo):
         """PCA9685 boards: the pulse limits shrunk by how far the driver's clocks may be off
@@ -295,6 +298,12 @@ class Session:
         job.finish(self, s)
         if self.last_up is not None:
             s.ground_inclination_deg, s.ground_yaw_deg, s.stability_margin_mm = self.moves.standing(self.last_up)
+        if self.first_up is not None and self.config.hold_s is None and self.calibration is not None \
+                and self.calibration.sag() is not None:
+            # the ground from where the run started (docs/hold-and-ground.md, "What the robot
+            # knows about the ground"): one-shot, the ground holds still; calibrated, the load
+            # model says how the weight sat on the feet before the body moved over them
+            s.ground_inclination_deg, s.ground_yaw_deg, _ = self.moves.standing(*self.first_up)
         self.recorder.note("end", s.outcome)
 
 

@@ -74,3 +74,32 @@ def test_an_off_centre_weight_tilts_the_loaded_plane_towards_it(model):
     g0 = estimate_ground(model, k, h, tilt.Z)
     g1 = estimate_ground(model, k, h, tilt.Z, sag=Sag(compliance=5.0, com_xy=(0.05, 0.0)))
     assert g0.inclination_deg == pytest.approx(0.0, abs=1e-9) and g1.inclination_deg > 0.05
+
+
+@pytest.mark.parametrize("tilt_deg", [-7.6, -3.0, 3.0, 7.6])
+def test_the_weight_along_gravity_loads_the_downhill_feet(model, tilt_deg):
+    """The body tilted against gravity about its x axis (gravity-up leaning towards body +y
+    raises the +y side): the weight's line through the centre of mass meets the feet's height
+    downhill, by the body's height over the feet × tan(tilt) (93 mm × tan 7.6° = 12.4 mm on the
+    reference stance), so the loaded plane is the one with the centre of mass moved there by
+    hand: the downhill legs carry more and shorten more."""
+    from hexopt.levelling.ground import gravity_footprint
+
+    k, h = model.stance()
+    a = math.radians(tilt_deg)
+    up = np.array([0.0, math.sin(a), math.cos(a)])
+    sag = Sag(compliance=5.0, com_xy=(0.003, -0.002))
+    tips = kin.feet(model, k, h)
+    height = -float(np.mean(tips[:, 2]))
+    assert height == pytest.approx(0.093, abs=0.005)
+    footprint = gravity_footprint(sag.com_xy, tips, up)
+    np.testing.assert_allclose(footprint, [0.003, -0.002 - height * math.tan(a)], atol=1e-12)
+    by_hand = feet_normal(model, k, h, sag=Sag(5.0, tuple(footprint)))
+    np.testing.assert_allclose(feet_normal(model, k, h, sag=sag, up=up), by_hand, atol=1e-12)
+    along_z = feet_normal(model, k, h, sag=sag)
+    # the weight towards -y (up leaning +y): the -y legs shorten under it, so in the body frame
+    # the -y feet rise and the plane turns up towards -y (n_y grows); the other way round for -y
+    assert np.sign(by_hand[1] - along_z[1]) == np.sign(tilt_deg)
+    np.testing.assert_allclose(feet_normal(model, k, h, sag=sag, up=tilt.Z), along_z, atol=1e-12)
+    g = estimate_ground(model, k, h, up, sag=sag)
+    np.testing.assert_allclose(g.feet_normal, by_hand, atol=1e-12)
