@@ -174,23 +174,24 @@ def feet_normal(model: "Model", knees, hips, stance=None, sag: Sag | None = None
     k, h = np.asarray(knees, float)[mask], np.asarray(hips, float)[mask]
     weights = [loaded_feet.foot_weight(model.linkage, leg, float(a), float(b)) for leg, a, b in zip(legs, k, h)]
     kappa = float(sag.compliance)
-    com = np.asarray(sag.com_xy, float) if up is None else gravity_footprint(sag.com_xy, tips, up)
+    com = np.asarray(sag.com_xy, float) if up is None else gravity_footprint(sag.com_xy, tips, up, model.com[2])
     load = (kappa, kappa * float(com[0]), kappa * float(com[1]))
     return np.array(loaded_feet.plane_normal([tuple(map(float, t)) for t in tips], weights, load), dtype=float)
 
 
-def gravity_footprint(com_xy, tips, up) -> np.ndarray:
+def gravity_footprint(com_xy, tips, up, com_z: float = 0.0) -> np.ndarray:
     """Where the weight's line of action meets the feet's height, x and y in the body frame, m.
 
-    The centre of mass stands at ``com_xy`` (m, body frame) at the body origin's height
-    [assumed: the model file gives no height for it], the feet ``tips`` (n, 3) below it; the
-    weight acts along −``up``. With the body tilted by α against gravity the footprint moves
-    downhill by the height × tan α: 12 mm at 7.6° for the reference robot standing 93 mm
-    over its feet, which loads the downhill knees more (on the as-built twin the stance on a
-    7.6° slope tilts 0.267° further downhill than on the flat; this footprint predicts 0.262°).
+    The centre of mass stands at ``com_xy`` (m, body frame; a calibration's fitted one) and
+    ``com_z`` (m, body z: the model's ``[body] com_mm``, by default the body origin), the feet
+    ``tips`` (n, 3) below it; the weight acts along −``up``. With the body tilted by α against
+    gravity the footprint moves downhill by the height over the feet × tan α: 12 mm at 7.6° for
+    the reference robot standing 93 mm over its feet, which loads the downhill knees more (on
+    the as-built twin the stance on a 7.6° slope tilts 0.267° further downhill than on the flat;
+    this footprint predicts 0.262°).
     """
     u = tilt.unit(up)
-    height = -float(np.mean(np.asarray(tips, float)[:, 2]))
+    height = float(com_z) - float(np.mean(np.asarray(tips, float)[:, 2]))
     return np.asarray(com_xy, float) - height * u[:2] / u[2]
 
 

@@ -94,6 +94,8 @@ def test_the_weight_along_gravity_loads_the_downhill_feet(model, tilt_deg):
     assert height == pytest.approx(0.093, abs=0.005)
     footprint = gravity_footprint(sag.com_xy, tips, up)
     np.testing.assert_allclose(footprint, [0.003, -0.002 - height * math.tan(a)], atol=1e-12)
+    higher = gravity_footprint(sag.com_xy, tips, up, com_z=0.02)  # [body] com_mm 20 mm above the origin
+    np.testing.assert_allclose(higher, [0.003, -0.002 - (height + 0.02) * math.tan(a)], atol=1e-12)
     by_hand = feet_normal(model, k, h, sag=Sag(5.0, tuple(footprint)))
     np.testing.assert_allclose(feet_normal(model, k, h, sag=sag, up=up), by_hand, atol=1e-12)
     along_z = feet_normal(model, k, h, sag=sag)
