@@ -86,9 +86,13 @@ class RodLinkageMoves:
     def correct(self, decision, k: float, base_rate, freeze_filter: bool = False) -> None:
         """Command a correction, the knees ``k`` of the way to the decision's (damping);
         ``freeze_filter``: :meth:`hexopt.loop.commander.Commander.command`'s."""
+        self.session.commander.command(self._damped(decision, k), decision.hips, base_rate=base_rate,
+                                       freeze_filter=freeze_filter)
+
+    def _damped(self, decision, k: float) -> np.ndarray:
+        """The knees ``k`` of the way from the pose held to the decision's, rad (damping)."""
         led = self.session.ledger
-        knees = led.knees + k * (np.asarray(decision.knees, float) - led.knees)
-        self.session.commander.command(knees, decision.hips, base_rate=base_rate, freeze_filter=freeze_filter)
+        return led.knees + k * (np.asarray(decision.knees, float) - led.knees)
 
     def move_to(self, decision) -> None:
         """Command the decision's pose as it is (the give-up's most level pose)."""
@@ -103,8 +107,7 @@ class RodLinkageMoves:
         ses, led = self.session, self.session.ledger
         if ses.sag is None:
             return None
-        knees = led.knees + k * (np.asarray(decision.knees, float) - led.knees)
-        return predicted_up(ses.model, led.knees, led.hips, knees, decision.hips, up, None)
+        return predicted_up(ses.model, led.knees, led.hips, self._damped(decision, k), decision.hips, up, None)
 
     def missing(self, before, up_before, up_after) -> np.ndarray:
         """Each knee's missing turn of the command from ``before`` (:meth:`snapshot`), rad
