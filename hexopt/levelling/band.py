@@ -6,9 +6,10 @@ when ``max(|roll|, |pitch|) ≤ tolerance``.
 
 A measurement is an average with a standard error σ. It is *decided* when that rule gives
 the same answer for every value within ``confidence · σ`` of the estimate — clearly inside, or
-clearly outside with σ small enough (``σ ≤ precision · tolerance``) for the correction computed
-from it to land inside. The runner keeps averaging until a measurement is decided (or its
-window is full); the leveller then applies :meth:`Band.contains` to it.
+clearly outside with σ small enough (``σ ≤ precision · tolerance``, or no more than the
+``scatter`` the correction's own servos will add to where it lands, whichever is larger) for
+the correction computed from it to land inside. The runner keeps averaging until a measurement
+is decided (or its window is full); the leveller then applies :meth:`Band.contains` to it.
 """
 
 from __future__ import annotations
@@ -29,12 +30,18 @@ class Band:
         z: how many standard errors make a measurement's verdict clear.
     precision : float
         Act on a measurement outside the band only once its standard error is below this
-        fraction of ``tolerance``.
+        fraction of ``tolerance`` (or below ``scatter``).
+    scatter : float
+        How far, per axis (rad, a standard deviation), a correction lands from where it was
+        aimed however precisely it was measured: its servos' stop points inside their dead
+        bands (:func:`hexopt.levelling.landing.landing_scatter`); 0: not known. A measurement
+        outside the band is precise enough to act on once its standard error is down to it.
     """
 
     tolerance: float
     confidence: float = 1.0
     precision: float = 0.5
+    scatter: float = 0.0
 
     def __post_init__(self):
         if not (math.isfinite(self.tolerance) and self.tolerance > 0):
@@ -43,6 +50,8 @@ class Band:
             raise ValueError(f"confidence: must be >= 0, got {self.confidence!r}")
         if not (math.isfinite(self.precision) and self.precision > 0):
             raise ValueError(f"precision: must be positive, got {self.precision!r}")
+        if not (math.isfinite(self.scatter) and self.scatter >= 0):
+            raise ValueError(f"scatter: must be a finite angle >= 0, got {self.scatter!r}")
 
     @staticmethod
     def worst(roll: float, pitch: float) -> float:
@@ -58,8 +67,13 @@ class Band:
         clearly inside, or clearly outside and precise enough for its correction to land."""
         worst, margin = self.worst(roll, pitch), self.confidence * stderr
         inside = worst + margin <= self.tolerance
-        outside = worst - margin > self.tolerance and stderr <= self.precision * self.tolerance
+        outside = worst - margin > self.tolerance and stderr <= self.enough()
         return inside or outside
+
+    def enough(self) -> float:
+        """The standard error (rad) at which a measurement outside the band is precise enough
+        to act on: ``precision · tolerance`` or ``scatter``, the larger."""
+        return max(self.precision * self.tolerance, self.scatter)
 
     def describe(self) -> str:
         """``"+-0.3 deg"``."""

@@ -31,6 +31,11 @@ class RunnerConfig:
     #: Act on a measurement only once its standard error is below this fraction of the band
     #: (the correction is then precise enough to land inside), or at ``max_window``.
     precision: float = 0.5
+    #: Count a measurement outside the band precise enough once its standard error is down to
+    #: the scatter the correction's own servos add to where it lands (their dead bands' stop
+    #: points, :mod:`hexopt.levelling.landing`; rod-linkage legs), when that is above
+    #: ``precision``'s; False: ``precision`` alone.
+    landing_scatter: bool = True
     #: Approach every servo's target from the same side, backing off first when needed
     #: (:class:`hexopt.servo.deadband.DeadbandApproach`); False sends the targets as they are.
     deadband_compensation: bool = True

@@ -75,7 +75,8 @@ class HoldJob:
             meter.carry.clear()  # the hold propagates its own attitude: nothing to carry on every sample
         meter.filter.reset(session.model.imu_rotation.T @ session.frame.from_target(m.est.up_body))
         inner = policy.inner_fraction * cfg.tolerance
-        hold_leveller = session.leveller(Band(inner, confidence=cfg.confidence, precision=cfg.precision), 1)
+        hold_leveller = session.leveller(Band(inner, confidence=cfg.confidence, precision=cfg.precision,
+                                                 scatter=session.scatter), 1)
         self.t0, self.trace, s.hold_s = session.now(), meter.start_trace(session.frame), 0.0
         until = f"for {cfg.hold_s:g} s" if cfg.hold_s else "until Ctrl-C or SIGTERM"
         session.recorder.event("hold", f"holding the {session.band.describe()} band {until}; re-level beyond "

@@ -98,6 +98,20 @@ class RodLinkageMoves:
         """Command the decision's pose as it is (the give-up's most level pose)."""
         self.session.commander.command(decision.knees, decision.hips)
 
+    def landing_scatter(self) -> float:
+        """Per axis, rad: how far a correction from the pose held lands from its aim, from the
+        knees' stop points inside the dead bands the run commands them with
+        (:func:`hexopt.levelling.landing.landing_scatter`; level, the feet loaded as the run
+        aims for)."""
+        from hexopt.levelling import landing
+        from hexopt.robot.tilt import Z
+
+        ses, led = self.session, self.session.ledger
+        knees = {i: cal for kind, i, cal, _ in ses.servo_map.joints if kind == "knee"}
+        sigma = [landing.stop_sigma(knees[i].deadband_us, knees[i].us_per_rad) for i in range(len(knees))]
+        J = landing.tilt_sensitivity(ses.model, led.knees, led.hips, Z, ses.sag)
+        return landing.landing_scatter(J, sigma)
+
     def rigid_prediction(self, decision, k: float, up):
         """Gravity-up (``up``'s frame) after commanding ``decision`` ``k`` of the way, as rigid
         legs predict it, when the run aims for the knees' sag (the response's least turn,
@@ -223,6 +237,10 @@ class SerialMoves(RodLinkageMoves):
     def rigid_prediction(self, decision, k: float, up):
         """None: no sag aim on these legs, the prediction is the kinematics' alone."""
         return None
+
+    def landing_scatter(self) -> float:
+        """0: not modelled for these legs (their band rule is ``precision``'s alone)."""
+        return 0.0
 
     def _check(self, q) -> None:
         """The servo map's joint and pulse limits of one pose (ServoLimitError)."""

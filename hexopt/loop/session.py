@@ -107,7 +107,10 @@ class Session:
         if solve is None:
             solve = self.moves.solver(model, config.method)  # "compiled" loads the library once, no CasADi
         self._solve = solve
-        self.band = Band(config.tolerance, confidence=config.confidence, precision=config.precision)
+        #: Per axis, rad: where a correction lands scatters by this (:meth:`moves.landing_scatter`).
+        self.scatter = self.moves.landing_scatter() if config.landing_scatter else 0.0
+        self.band = Band(config.tolerance, confidence=config.confidence, precision=config.precision,
+                         scatter=self.scatter)
         #: The frame levelled in: level, or the commanded attitude (:mod:`hexopt.levelling.frame`).
         self.frame = target_frame(config.attitude, model.imu_rotation)
         self.summary.target_roll_deg = math.degrees(self.frame.roll)

@@ -50,10 +50,11 @@ def test_a_perfect_plant_levels_in_one_iteration(model, tmp_path):
 
 
 def test_the_band_decides_a_tight_band_with_a_longer_window(model, tmp_path):
-    """A ±0.035° band needs more samples than ±0.3° to tell the same small tilt."""
+    """A ±0.035° band needs more samples than ±0.3° to tell the same small tilt (the band's
+    precision alone: the landing scatter's rule is the next test's)."""
     windows = {}
     for tol in (0.3, 0.035):
-        cfg = RunnerConfig(method="closed_form", tolerance=tol * DEG)
+        cfg = RunnerConfig(method="closed_form", tolerance=tol * DEG, landing_scatter=False)
         _, _, events, _ = _run(model, tilted_up(0.02), tmp_path, config=cfg)
         windows[tol] = int(next(e for e in events if e["event"] == "measure")["detail"].split()[0])
     assert windows[0.035] > windows[0.3]
@@ -223,9 +224,11 @@ def test_the_time_limit_gives_up_and_sends_nothing_more(model, tmp_path):
     the command it had just solved, and counts only the commands sent; with no limit the same
     run reaches the band."""
     slow = RunnerConfig(method="closed_form", tolerance=0.035 * DEG, max_iterations=30, damping=False)
-    s_free, _, _, _ = _run(model, tilted_up(4.0), tmp_path, config=slow, gain=0.8)
+    s_free, _, free_events, _ = _run(model, tilted_up(4.0), tmp_path, config=slow, gain=0.8)
     assert s_free.outcome == "done" and s_free.iterations >= 3, s_free.message
-    limit = 0.5 * s_free.time_to_band_s
+    t0 = float(next(e for e in free_events if e["event"] == "levelling")["t_s"])
+    solves = [float(e["t_s"]) - t0 for e in free_events if e["event"] == "solve"]
+    limit = 0.5 * (solves[-2] + solves[-1])  # the last command's solve comes after it
     timed = dataclasses.replace(slow, max_time_s=limit)
     s, _, events, _ = _run(model, tilted_up(4.0), tmp_path, config=timed, gain=0.8)
     assert s.outcome == "gave_up" and f"time limit {limit:g} s reached" in s.message
@@ -275,3 +278,26 @@ def test_at_the_edge_a_command_the_body_does_not_follow_is_beyond_reach_not_a_fa
     assert sum("beyond reach by the model" in e["detail"] for e in events if e["event"] == "solve") == 1
     s, _, _, _ = _run(model, tilted_up(4.0, 100.0), tmp_path, gain=0.4)
     assert s.outcome == "fault" and "did not respond as commanded" in s.message
+
+
+def test_outside_a_tight_band_the_landing_scatter_ends_the_average_sooner(model, tmp_path):
+    """Outside ±0.035° the measurement is precise enough once its standard error is down to the
+    scatter the knees' dead bands give the correction (0.034° per axis on the paper's robot,
+    above half the band): it stops averaging sooner than the band's precision alone would let
+    it, and the run still ends inside the band."""
+    from hexopt.levelling.landing import landing_scatter, stop_sigma, tilt_sensitivity
+
+    windows, scatter = {}, {}
+    for on in (True, False):
+        cfg = RunnerConfig(method="closed_form", tolerance=0.035 * DEG, landing_scatter=on)
+        s, _, events, runner = _run(model, tilted_up(0.12), tmp_path, config=cfg)
+        assert s.outcome == "done", s.message
+        measures = [e for e in events if e["event"] == "measure"]
+        windows[on] = int(measures[0]["detail"].split()[0])
+        scatter[on] = runner.session.band.scatter
+    knees, hips = model.stance()
+    J = tilt_sensitivity(model, knees, hips, np.array([0.0, 0.0, 1.0]))
+    sigma = [stop_sigma(leg.servo("knee").deadband_us, leg.servo("knee").us_per_rad) for leg in model.legs]
+    assert scatter[True] == pytest.approx(landing_scatter(J, sigma)) and scatter[False] == 0.0
+    assert scatter[True] > 0.5 * 0.035 * DEG
+    assert windows[True] < windows[False], windows

@@ -1,0 +1,58 @@
+"""How precisely a correction can land: the scatter its own servos' stop points add (docs/design.md §10.2).
+
+A hobby servo that moves stops anywhere within half its dead band of its target
+(:mod:`hexopt.servo.deadband`): a uniform draw over the band, ``band / √12`` standard deviation
+as a joint angle (:func:`stop_sigma`). Every knee a correction moves adds that times its tilt
+sensitivity — the body's tilt per radian of that knee, the feet on the ground
+(:func:`tilt_sensitivity`) — to where the body lands; a correction moves all six, so
+:func:`landing_scatter` is the root sum of the six, per tilt axis. On the paper's robot, 5 µs
+bands: 0.012–0.022° a knee, 0.030° per axis for the six.
+
+What it is for: a measurement outside the band only needs to be precise enough for the
+correction computed from it, and a correction cannot land more precisely than this scatter,
+so averaging longer than a standard error of about it buys the next correction little and costs
+robot time (:attr:`hexopt.levelling.band.Band.scatter`). It leaves out what the twin and a real
+robot add on top (the feet's friction holding them while the knees move, the load's change):
+the rule errs on the side of measuring longer.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hexopt.levelling.response import tilt_vector
+from hexopt.levelling.sag_aim import predicted_up
+
+#: Finite-difference step of :func:`tilt_sensitivity`, rad.
+STEP_RAD = math.radians(0.5)
+
+
+def stop_sigma(deadband_us, us_per_rad) -> np.ndarray:
+    """Each servo's stop-point standard deviation, rad: a uniform draw over its full dead band
+    ``deadband_us`` (µs), through ``us_per_rad`` (µs per rad of joint)."""
+    return np.asarray(deadband_us, float) / np.abs(np.asarray(us_per_rad, float)) / math.sqrt(12.0)
+
+
+def tilt_sensitivity(model, knees, hips, up, sag=None, step: float = STEP_RAD) -> np.ndarray:
+    """(2, 6): the body's tilt vector (:func:`hexopt.levelling.response.tilt_vector`, rad) per
+    rad of each knee at the pose ``knees, hips`` (rad) under gravity-up ``up`` (body frame), the
+    six feet on the ground: rigid legs, or the loaded ones of ``sag``
+    (:func:`hexopt.levelling.sag_aim.predicted_up`)."""
+    knees = np.asarray(knees, float)
+    t0 = tilt_vector(up)
+    J = np.empty((2, len(knees)))
+    for i in range(len(knees)):
+        k1 = knees.copy()
+        k1[i] += step
+        J[:, i] = (tilt_vector(predicted_up(model, knees, hips, k1, hips, up, sag)) - t0) / step
+    return J
+
+
+def landing_scatter(J, sigma) -> float:
+    """The standard deviation, per tilt axis (rad), of where a correction moving every knee
+    lands: ``√(Σ |J_i|² σ_i² / 2)`` for sensitivities ``J`` (2, n; :func:`tilt_sensitivity`) and
+    stop-point sigmas ``sigma`` (n,; :func:`stop_sigma`, rad)."""
+    J, sigma = np.asarray(J, float), np.asarray(sigma, float)
+    return float(math.sqrt(np.sum(np.sum(J * J, axis=0) * sigma * sigma) / 2.0))
