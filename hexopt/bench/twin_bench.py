@@ -183,7 +183,7 @@ def _run_ambient(job: TwinJob) -> float | None:
         return job.ambient_c
     from hexopt.sim.as_built import AS_BUILT, conditions_rng, draw_run_conditions
 
-    return round(draw_run_conditions(AS_BUILT, conditions_rng(job.seed, "run")).ambient_c, 3)
+    return round(draw_run_conditions(AS_BUILT, conditions_rng(job.seed, "run", job.build_seed)).ambient_c, 3)
 
 
 def _failed_calibrations(model, entries, cal_paths: dict, yaws, slope_deg: float, method: str):

@@ -21,7 +21,7 @@ AS_BUILT, AS_DRAWN, CALIBRATED = "as built", "as drawn", "as built calibrated"
 #: Run seed of each build seed's calibration (its noise, floor direction and stop points):
 #: apart from the levelling runs' seeds (the yaw indices, 0..yaws-1).
 CALIBRATION_SEED = 100
-CALIBRATION_RUN = "hexopt twin-bench: hexopt.sim.calibrate.calibrate_on_twin, seed 100"
+CALIBRATION_RUN = "hexopt twin-bench: hexopt.sim.calibrate.calibrate_on_twin, seed 100, each robot its own conditions"
 #: The default build family (:data:`hexopt.sim.as_built.FAMILIES`).
 STANDARD = "standard"
 
@@ -123,7 +123,7 @@ def calibration_ambient_c(model, build_seed: int, family: str = STANDARD) -> flo
     from hexopt.sim.as_built import conditions_rng, draw, draw_run_conditions, family_spec
 
     return draw_run_conditions(draw(model, int(build_seed), family_spec(family)).spec,
-                               conditions_rng(CALIBRATION_SEED, "calibration")).ambient_c
+                               conditions_rng(CALIBRATION_SEED, "calibration", build_seed)).ambient_c
 
 
 def calibration_path(model, build_seed: int, family: str = STANDARD, warm_step_min: float | None = None):

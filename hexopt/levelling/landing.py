@@ -12,8 +12,9 @@ What it is for: a measurement outside the band only needs to be precise enough f
 correction computed from it, and a correction cannot land more precisely than this scatter,
 so averaging longer than a standard error of about it buys the next correction little and costs
 robot time (:attr:`hexopt.levelling.band.Band.scatter`). It leaves out what the twin and a real
-robot add on top (the feet's friction holding them while the knees move, the load's change):
-the rule errs on the side of measuring longer.
+robot add on top (the feet's friction holding them while the knees move, the load's change, a
+PCA9685's rounding of each pulse to its whole counts): the rule errs on the side of measuring
+longer.
 """
 
 from __future__ import annotations

@@ -21,10 +21,13 @@ Two random streams, never mixed:
   long the robot has been powered (:func:`draw_run_conditions`).
   ``numpy.random.SeedSequence(seed)``, children 0–1 as before (gyro bias, noise), 2 the servo
   stop points. The ambient temperature and time since power-on come from their own streams
-  (:func:`conditions_rng`): ``[seed, RUN_STREAM]`` for a levelling run,
-  ``[seed, CALIBRATION_STREAM]`` for ``hexopt calibrate --sim``, so that a calibration and a
-  run given the same ``--seed`` are not at the same temperature (a real robot is calibrated on
-  another day than it levels).
+  (:func:`conditions_rng`): ``[seed, build_seed, RUN_STREAM]`` for a levelling run,
+  ``[seed, build_seed, CALIBRATION_STREAM]`` for ``hexopt calibrate --sim``, so that a
+  calibration and a run given the same ``--seed`` are not at the same temperature (a real robot
+  is calibrated on another day than it levels), and two robots given the same ``--seed`` are
+  not either: a benchmark's robots each meet their own conditions (the same holds for the
+  validation family's floors and hand placements, :mod:`hexopt.sim.terrain`,
+  :mod:`hexopt.sim.calibrate`).
 
 ``AsBuilt.ideal(model)`` (``--ideal``) is the robot as drawn: no error anywhere, rigid
 kinematic servos that stop at the edge of their dead band — today's twin exactly.
@@ -353,14 +356,21 @@ def draw_run_conditions(spec: AsBuiltSpec, rng: np.random.Generator) -> RunCondi
                          powered_for_s=float(rng.uniform(*spec.powered_for_s)))
 
 
-def conditions_rng(seed, purpose: str = "run") -> np.random.Generator:
+def conditions_rng(seed, purpose: str = "run", build_seed=None) -> np.random.Generator:
     """The generator of the ambient temperature and time since power-on for run seed ``seed``
-    (an int; None: fresh entropy): ``purpose`` ``"run"`` (a levelling or walking run on the
-    twin) or ``"calibration"`` (``hexopt calibrate --sim``), ``default_rng([seed, tag])``."""
+    (an int; None: fresh entropy) of the robot built from ``build_seed`` (None: no build seed
+    in the key): ``purpose`` ``"run"`` (a levelling or walking run on the twin) or
+    ``"calibration"`` (``hexopt calibrate --sim``), ``default_rng([seed, build_seed, tag])``."""
     tag = _CONDITION_STREAMS[purpose]
     if seed is None:
         return np.random.default_rng(np.random.SeedSequence().spawn(1)[0])
-    return np.random.default_rng([int(seed), tag])
+    return np.random.default_rng([*seed_key(seed, build_seed), tag])
+
+
+def seed_key(seed: int, build_seed=None) -> list:
+    """The entropy a run's conditions are drawn from: ``[seed]``, or ``[seed, build_seed]``
+    for a robot as built (each robot its own conditions under the same run seed)."""
+    return [int(seed)] + ([] if build_seed is None else [int(build_seed)])
 
 
 @dataclass(frozen=True)

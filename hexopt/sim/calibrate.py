@@ -20,8 +20,9 @@ The validation family's handling (:attr:`~hexopt.sim.as_built.AsBuiltSpec.floor_
 ``hand_turn_deg``, ``hand_spot_mm``, ``plate_reseat_deg``; all zero in the standard family,
 whose placements are exactly as above): the floor has bumps
 (:class:`hexopt.sim.terrain.UnevenFloor`, drawn once per calibration from
-``SeedSequence([seed, 0xCA1, FLOOR_STREAM])``: the same floor at every placement), and each
-placement (:func:`draw_placements`, from ``SeedSequence([seed, 0xCA1, HANDLING_STREAM])``) is
+``SeedSequence([seed, build_seed, 0xCA1, FLOOR_STREAM])``: the same floor at every placement,
+each robot its own), and each placement (:func:`draw_placements`, from
+``SeedSequence([seed, build_seed, 0xCA1, HANDLING_STREAM])``) is
 turned off its nominal heading by a hand turn, set down off the spot (the floor's bumps
 shifted under the robot, which the twin keeps at its origin) and, on the stand, seats the
 plate with an extra tilt (:func:`hexopt.sim.stand.reseated`). The procedure still believes
@@ -81,10 +82,11 @@ class Placement:
     reseat: np.ndarray
 
 
-def draw_placements(seed: int, spec, placements=PLACEMENTS) -> tuple:
+def draw_placements(seed: int, spec, placements=PLACEMENTS, build_seed=None) -> tuple:
     """The calibration's :class:`Placement` s, in ``placements`` order (:data:`PLACEMENTS`,
     or :data:`WARM_PLACEMENTS` with the warm step), for run seed
-    ``seed`` and the build family ``spec`` (:class:`~hexopt.sim.as_built.AsBuiltSpec`; None:
+    ``seed`` of the robot built from ``build_seed`` (:func:`hexopt.sim.as_built.seed_key`) and
+    the build family ``spec`` (:class:`~hexopt.sim.as_built.AsBuiltSpec`; None:
     the robot as drawn, no handling errors): per placement, in this order, the hand turn
     uniform in ±``hand_turn_deg``, the spot uniform in the disc of ``hand_spot_mm`` (radius
     √u, direction uniform) and the plate's re-seat (:func:`hexopt.sim.stand.reseat_tilt`),
@@ -94,7 +96,9 @@ def draw_placements(seed: int, spec, placements=PLACEMENTS) -> tuple:
     turn_max = 0.0 if spec is None else math.radians(spec.hand_turn_deg)
     spot_max = 0.0 if spec is None else 1e-3 * spec.hand_spot_mm
     reseat_max = 0.0 if spec is None else spec.plate_reseat_deg
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xCA1, HANDLING_STREAM]))
+    from hexopt.sim.as_built import seed_key
+
+    rng = np.random.default_rng(np.random.SeedSequence([*seed_key(seed, build_seed), 0xCA1, HANDLING_STREAM]))
     out = []
     for where, heading in placements:
         turn = float(rng.uniform(-turn_max, turn_max))
@@ -104,15 +108,16 @@ def draw_placements(seed: int, spec, placements=PLACEMENTS) -> tuple:
     return tuple(out)
 
 
-def calibration_floor(seed: int, spec):
+def calibration_floor(seed: int, spec, build_seed=None):
     """The calibration's uneven floor's :class:`~hexopt.sim.terrain.Bumps` (the same at every
-    placement), from ``SeedSequence([seed, 0xCA1, FLOOR_STREAM])``; None for a flat floor
-    (``spec`` None or its ``floor_unevenness_mm`` 0)."""
+    placement), from ``SeedSequence([seed, build_seed, 0xCA1, FLOOR_STREAM])``; None for a
+    flat floor (``spec`` None or its ``floor_unevenness_mm`` 0)."""
+    from hexopt.sim.as_built import seed_key
     from hexopt.sim.terrain import FLOOR_STREAM, Bumps
 
     if spec is None or spec.floor_unevenness_mm <= 0:
         return None
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xCA1, FLOOR_STREAM]))
+    rng = np.random.default_rng(np.random.SeedSequence([*seed_key(seed, build_seed), 0xCA1, FLOOR_STREAM]))
     return Bumps.draw(rng, 1e-3 * spec.floor_unevenness_mm, FLOOR_HALF_M * math.sqrt(2.0) + 0.05)
 
 
@@ -253,7 +258,7 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
     """
     from hexopt.imu import MPU6050
     from hexopt.servo import ServoMap
-    from hexopt.sim.as_built import RunConditions, conditions_rng, draw_run_conditions
+    from hexopt.sim.as_built import RunConditions, conditions_rng, draw_run_conditions, seed_key
     from hexopt.sim.level_run import twin_build
     from hexopt.sim.session import servo_driver
     from hexopt.sim.stand import Stand
@@ -261,15 +266,16 @@ def calibrate_on_twin(model, *, seed: int = 0, build_seed: int = 0, ideal: bool 
     build = twin_build(model, build_seed, ideal, build_family)
     stand = Stand.for_feet(model, stance_feet(model))
 
-    floor_yaw = float(np.random.default_rng([seed, 0xCA1]).uniform(-math.pi, math.pi))
+    robot = None if build is None else build.build_seed  # each robot its own conditions
+    floor_yaw = float(np.random.default_rng([*seed_key(seed, robot), 0xCA1]).uniform(-math.pi, math.pi))
     recording, sim_time, self_test, serial_number = Recording(), 0.0, None, None
-    conditions = None if build is None else draw_run_conditions(build.spec, conditions_rng(seed, "calibration"))
+    conditions = None if build is None else draw_run_conditions(build.spec, conditions_rng(seed, "calibration", robot))
     if conditions is not None and powered_for_s is not None:
         conditions = RunConditions(ambient_c=conditions.ambient_c, powered_for_s=float(powered_for_s))
     spec = None if build is None else build.spec
-    bumps = calibration_floor(seed, spec)
+    bumps = calibration_floor(seed, spec, robot)
     probe = _ClockProbe(model, recording)
-    for k, placement in enumerate(draw_placements(seed, spec, WARM_PLACEMENTS if warm_step_s else PLACEMENTS)):
+    for k, placement in enumerate(draw_placements(seed, spec, WARM_PLACEMENTS if warm_step_s else PLACEMENTS, robot)):
         place, heading = placement.where, placement.heading
         if k == len(PLACEMENTS) and conditions is not None:  # the warm step: powered, the die warming
             conditions = RunConditions(ambient_c=conditions.ambient_c,

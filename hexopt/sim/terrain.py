@@ -353,8 +353,9 @@ def floor_for_run(terrain, build, seed, inclination: float, yaw: float, ground_m
     twin's plane geom), unless the robot's family has an uneven floor
     (``build.spec.floor_unevenness_mm`` > 0) and ``terrain`` is not one already: then
     :class:`UnevenFloor` on ``terrain`` (a :class:`Ramp` or :class:`Plane`) or on the twin's
-    plane (:data:`PLANE_FLOOR_HALF_M` about the origin), its bumps from ``SeedSequence([seed, FLOOR_STREAM])``
-    (``seed`` the run seed).
+    plane (:data:`PLANE_FLOOR_HALF_M` about the origin), its bumps from
+    ``SeedSequence([seed, build_seed, FLOOR_STREAM])`` (``seed`` the run seed: each robot its
+    own floor, :func:`hexopt.sim.as_built.seed_key`).
 
     Raises
     ------
@@ -369,5 +370,8 @@ def floor_for_run(terrain, build, seed, inclination: float, yaw: float, ground_m
                          f"floor_unevenness_mm = {build.spec.floor_unevenness_mm:g}")
     base = Plane(float(inclination), float(yaw), PLANE_FLOOR_HALF_M) if terrain is None else terrain
     half = float(np.linalg.norm(base.centre)) + math.sqrt(2.0) * base.half_size_m + BUMP_CELL_M
-    rng = np.random.default_rng(np.random.SeedSequence(None if seed is None else [int(seed), FLOOR_STREAM]))
+    from hexopt.sim.as_built import seed_key
+
+    rng = np.random.default_rng(np.random.SeedSequence(
+        None if seed is None else [*seed_key(seed, build.build_seed), FLOOR_STREAM]))
     return UnevenFloor(base, Bumps.draw(rng, amplitude, max(half, BUMP_HALF_M)), float(yaw))

@@ -287,7 +287,8 @@ class Twin(_RodLinkageLegs):
                                     self._acc_adr, self._gyr_adr)
         self.accel_bias_m_s2 = self.imu_signal.accel_bias_m_s2
         self.gyro_bias_rad_s = self.imu_signal.gyro_bias_rad_s
-        self.conditions = None if build is None else draw_run_conditions(build.spec, conditions_rng(seed, "run"))
+        self.conditions = None if build is None else draw_run_conditions(
+            build.spec, conditions_rng(seed, "run", build.build_seed))
         if self.conditions is not None and ambient_c is not None:
             self.conditions = replace(self.conditions, ambient_c=float(ambient_c))
         if build is not None:

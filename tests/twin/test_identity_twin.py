@@ -52,13 +52,13 @@ def test_the_twins_imu_serves_its_builds_trim(model):
 @pytest.mark.parametrize("calibrated_on", [11, 13], ids=["another-robot", "the-same-robot"])
 def test_another_robots_calibration_warns_and_the_run_goes_on(model, calibrated_on):
     """Build 11's calibration on build 13's twin: one ``calibration_notes`` entry naming both
-    trims, one for the accelerometer's |a| against the file's (build 11's 1.0577 g, what
+    trims, one for the accelerometer's |a| against the file's (build 11's 1.0580 g, what
     ``hexopt calibrate --sim --build-seed 11`` measures; build 13 reads 9 % less), and the run
     goes on without a fault; build 13's own: no note."""
     from hexopt.runner import RunnerConfig
     from hexopt.sim.level_run import run_on_twin
 
-    scale = (1.05771, 0.00019, math.radians(2.66)) if calibrated_on == 11 else None
+    scale = (1.05799, 0.00020, math.radians(2.67)) if calibrated_on == 11 else None
     run = run_on_twin(model, inclination=math.radians(7.6), yaw=math.radians(30.0), build_seed=13,
                       calibration=_calibration(model, calibrated_on, scale),
                       config=RunnerConfig(tolerance=math.radians(0.3)))
@@ -72,7 +72,7 @@ def test_another_robots_calibration_warns_and_the_run_goes_on(model, calibrated_
             "the calibration was made on another robot: IMU self-test trim")
         assert f"{hexes(draw(model, 13).imu_self_test)} differs from the calibration's " \
                f"{hexes(draw(model, 11).imu_self_test)}" in notes[0]
-        assert len(scale_notes) == 1 and "the calibration's 1.0577 +- 0.0002 g" in scale_notes[0]
+        assert len(scale_notes) == 1 and "the calibration's 1.0580 +- 0.0002 g" in scale_notes[0]
     assert run.summary.outcome != "fault", run.summary.message
 
 
@@ -103,7 +103,7 @@ def test_the_accelerometers_magnitude_tells_another_robots_calibration(model, ow
                                                                        calibrated_on, identity):
     """The calibrations ``hexopt calibrate`` makes of builds 11 and 13, on build 13 at the paper's
     Fig. 7 placement: build 11's contradicts the |a| build 13 reads at rest (0.96 g against
-    1.0577 +- 0.0002 g) — a note, whether the file has the IMU trim or not (without it the
+    1.0580 +- 0.0002 g) — a note, whether the file has the IMU trim or not (without it the
     accelerometer is all that tells), and the run goes on; build 13's own gives none (the test
     fails either way: a bound too tight notes the robot's own file, one too wide misses 11's)."""
     from hexopt.calibration.file import read
@@ -124,5 +124,5 @@ def test_the_accelerometers_magnitude_tells_another_robots_calibration(model, ow
         assert scale_notes == [] and trim_notes == [], s.calibration_notes
     else:
         assert len(scale_notes) == 1, s.calibration_notes
-        assert "where the calibration's 1.0577 +- 0.0002 g allows" in scale_notes[0]
+        assert "where the calibration's 1.0580 +- 0.0002 g allows" in scale_notes[0]
         assert len(trim_notes) == (1 if identity else 0)

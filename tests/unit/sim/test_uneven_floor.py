@@ -148,6 +148,19 @@ def test_one_seed_one_floor_another_seed_another():
     assert not np.array_equal(calibration_floor(3, VALIDATION).heights, calibration_floor(4, VALIDATION).heights)
 
 
+def test_each_robot_its_own_floor_and_placements_under_one_run_seed():
+    """A benchmark runs every robot with the same run seeds: each robot as built still stands on
+    its own floor, and is calibrated on its own floor and placed by its own hand."""
+    model = load_model(MODELS[0])
+    one, other = draw(model, 3, VALIDATION), draw(model, 4, VALIDATION)
+    a, b = floor_for_run(None, one, 11, 0.1, 0.3), floor_for_run(None, other, 11, 0.1, 0.3)
+    assert not np.array_equal(a.bumps.heights, b.bumps.heights)
+    assert not np.array_equal(calibration_floor(100, VALIDATION, 3).heights, calibration_floor(100, VALIDATION, 4).heights)
+    turns = [[p.turn for p in draw_placements(100, VALIDATION, build_seed=bs)] for bs in (3, 4)]
+    assert turns[0] != turns[1]
+    assert [p.turn for p in draw_placements(100, VALIDATION, build_seed=3)] == turns[0]
+
+
 def _angle_deg(R) -> float:
     return math.degrees(math.acos(np.clip((np.trace(R) - 1) / 2, -1, 1)))
 
