@@ -33,7 +33,7 @@ class RunnerConfig:
     precision: float = 0.5
     #: Count a measurement outside the band precise enough once its standard error is down to
     #: the scatter the correction's own servos add to where it lands (their dead bands' stop
-    #: points, :mod:`hexopt.levelling.landing`; rod-linkage legs), when that is above
+    #: points, :mod:`hexopt.levelling.landing`; every leg kind), when that is above
     #: ``precision``'s; False: ``precision`` alone.
     landing_scatter: bool = True
     #: Approach every servo's target from the same side, backing off first when needed

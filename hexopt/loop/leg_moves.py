@@ -239,8 +239,20 @@ class SerialMoves(RodLinkageMoves):
         return None
 
     def landing_scatter(self) -> float:
-        """0: not modelled for these legs (their band rule is ``precision``'s alone)."""
-        return 0.0
+        """Per axis, rad: how far a correction from the joints held lands from its aim, from
+        every joint's stop point inside its servo's dead band
+        (:func:`hexopt.levelling.landing.landing_scatter` of
+        :func:`~hexopt.levelling.landing.feet_sensitivity`: the feet's plane, level ground)."""
+        from hexopt.levelling import landing
+        from hexopt.levelling.serial_path import feet_of
+
+        ses = self.session
+        names = ses.model.joint_names
+        sigma = np.zeros((len(ses.model.leg_names), len(names)))
+        for kind, i, cal, _ in ses.servo_map.joints:
+            sigma[i, names.index(kind)] = landing.stop_sigma(cal.deadband_us, cal.us_per_rad)
+        J = landing.feet_sensitivity(lambda q: feet_of(ses.model, q), ses.ledger.q)
+        return landing.landing_scatter(J, sigma.ravel())
 
     def _check(self, q) -> None:
         """The servo map's joint and pulse limits of one pose (ServoLimitError)."""

@@ -69,3 +69,29 @@ def test_landing_scatter_grows_with_the_bands_and_is_zero_without():
     assert landing.landing_scatter(J, np.zeros(3)) == 0.0
     per_knee = [landing.landing_scatter(J[:, [i]], s[[i]]) for i in range(3)]
     assert landing.landing_scatter(J, s) == pytest.approx(math.sqrt(sum(p * p for p in per_knee)))
+
+
+def test_the_feet_plane_sensitivity_of_rod_linkage_legs_is_the_rigid_prediction(model):
+    """Two code paths for one quantity: the least-squares plane of the feet (any leg kind) and
+    the rigid six-foot prediction of the rod-linkage legs."""
+    knees, hips = model.stance()
+    J_feet = landing.feet_sensitivity(lambda k: kin.feet(model, k, hips), knees)
+    np.testing.assert_allclose(J_feet, landing.tilt_sensitivity(model, knees, hips, Z), rtol=0.02, atol=1e-4)
+
+
+def test_a_3dof_robots_landing_scatter_is_the_spread_of_its_18_drawn_stop_points():
+    from hexopt.levelling.serial_path import feet_of
+    from hexopt.robot import serial_leg as sl
+    from hexopt.robot.model import load_model
+    from hexopt.robot.tilt import fit_plane
+
+    model = load_model("models/freenove_big_hexapod.toml")
+    q = sl.stance_joints(model)
+    sigma = np.array([[landing.stop_sigma(leg.servo(j).deadband_us, leg.servo(j).us_per_rad) for j in model.joint_names]
+                      for leg in model.legs])
+    rng = np.random.default_rng(3)
+    t0 = tilt_vector(fit_plane(feet_of(model, q))[0])
+    half = sigma * math.sqrt(3.0)
+    tilts = np.array([tilt_vector(fit_plane(feet_of(model, q + rng.uniform(-half, half)))[0]) - t0 for _ in range(3000)])
+    expected = landing.landing_scatter(landing.feet_sensitivity(lambda x: feet_of(model, x), q), sigma.ravel())
+    assert np.sqrt(np.mean(np.var(tilts, axis=0))) == pytest.approx(expected, rel=0.05)

@@ -216,3 +216,22 @@ def test_past_the_centroids_reach_the_compiled_run_still_levels(freenove, freeno
     solves = [r["detail"] for r in rows if r["event"] == "solve"]
     assert solves and s.iterations <= 3
     assert _largest_slip(freenove, servo, servo_map, imu) <= SENT_SLIP_M
+
+
+def test_a_3dof_band_carries_its_18_joints_landing_scatter(freenove):
+    """The session's band knows how far a 3-DOF correction lands from its aim (each joint's
+    stop point inside its dead band, through the feet's plane): the measurement outside a
+    tight band stops there, and ``landing_scatter=False`` leaves the band's precision alone."""
+    from hexopt.levelling.landing import feet_sensitivity, landing_scatter, stop_sigma
+    from hexopt.levelling.serial_path import feet_of
+
+    scatter = {}
+    for on in (True, False):
+        servo, imu, servo_map, clock = serial_rig(freenove, tilted_up(0.0))
+        ses = Session(freenove, imu, servo, servo_map, config=RunnerConfig(method="closed_form", landing_scatter=on),
+                      now=clock.now, sleep=clock.sleep)
+        scatter[on] = ses.band.scatter
+    q = ses.ledger.q
+    sigma = [stop_sigma(leg.servo(j).deadband_us, leg.servo(j).us_per_rad) for leg in freenove.legs for j in freenove.joint_names]
+    assert scatter[True] == pytest.approx(landing_scatter(feet_sensitivity(lambda x: feet_of(freenove, x), q), sigma))
+    assert 0.02 * DEG < scatter[True] < 0.06 * DEG and scatter[False] == 0.0
