@@ -151,12 +151,9 @@ def test_fit_with_noise_is_within_its_own_uncertainty(model):
     for seed in range(6):
         th = truth_vector(10 + seed)
         est = es.estimate(model, synthetic(model, th, noise_deg=0.01, seed=seed, stop_points=True))
-        errors.append((est.theta[:th.size] - th) / est.sigma[:th.size])
-        # 44 residuals; the ten poses after the first each take two of them for their own
-        # floor tilt (the rms is over the other 24), and ~20 parameters the data determine
-        # take most of those (the rest held by their priors): 0.5-0.85 over these seeds
-        assert est.own_floors == 10
-        assert 0.45 < est.rms_residual < 1.3
+        errors.append((est.theta - th) / est.sigma)
+        # 72 residuals, ~20 parameters the data determine (the rest held by their priors)
+        assert 0.6 < est.rms_residual < 1.3
         assert np.all(np.abs(est.theta[ob.LEVEL] - th[ob.LEVEL]) < 3.5 * est.sigma[ob.LEVEL])
     z = np.array(errors)[:, :ob.OFFSET.start]  # level and gains
     assert np.sqrt(np.mean(z ** 2)) < 1.6  # the stated 1 sigma is honest
