@@ -9,6 +9,10 @@ Gauss-Newton (Levenberg-Marquardt) on the Jacobian of the CasADi kinematics
 (:mod:`hexopt.calibration.observation` through CasADi's automatic differentiation), or — on
 the robot, where CasADi is not installed — central differences on the same float path.
 
+The floor is read under each pose (:func:`pose_floors`): every pose after the first gets a
+floor tilt of its own, which the reversal's two headings measure, so bumps under feet that
+moved do not pass for the robot's errors.
+
 The covariance is the inverse of JᵀJ (priors included); a combination of the reported
 parameters (:func:`reported`) whose posterior σ is still more than :data:`UNOBSERVED_RATIO` of
 its prior σ is reported as not observed by the measurements, its terms in units of their
@@ -35,7 +39,8 @@ METHOD = ("reversal at two headings with the body on a stand, then on the feet o
           "least squares on the model's kinematics with compliant knees, the feet's height and "
           "linkage errors, the plate's tilt and the accelerometer's tilt sensitivity; the "
           "compliance's prior from the model's servos; the level reference's temperature coefficient "
-          "from each measurement's die temperature")
+          "from each measurement's die temperature; the floor's tilt under each pose its own, from the "
+          "reversal")
 #: The 3-DOF robot's :data:`METHOD` (:func:`method_of`).
 SERIAL_METHOD = ("reversal at two headings with the body on a stand, then on the feet with the body raised, "
                  "lowered, tilted and shifted over them and each leg lifted in turn, each foot lifted and "
@@ -125,6 +130,16 @@ CLOCK_PRIOR_SIGMA = PCA9685_OSCILLATOR_TOLERANCE / math.sqrt(3)
 #: calibration whose measurements cannot see the coefficient then states the datasheet's drift
 #: as its own (the runner's drift bound stays what it was without the coefficient).
 TEMPCO_PRIOR_SIGMA = 0.5e-3
+#: Prior 1σ of the floor's tilt under each pose after the first, relative to the first's (the
+#: floor slope), per axis, rad (:func:`pose_floors`): as free as the floor's slope itself; the
+#: reversal measures it (it turns with the heading, the robot's errors do not).
+POSE_FLOOR_PRIOR_SIGMA = math.radians(2.0)
+#: Feet that would have to slide more than this on the floor from the first floor pose's
+#: (after the body's best horizontal turn and shift, :func:`_slide`), m, stand on another
+#: patch of it (:func:`pose_floors`): a hobby robot's rubber foot touches a patch some
+#: millimetres across. The rod-linkage plan's poses move the feet 0–0.7 mm, but its stroke's
+#: ends 7.5–8 mm.
+FOOTPRINT_SLIDE_M = 0.002
 #: The fit's rms whitened residual above which its model does not describe the robot
 #: (:func:`check_fit`), σ. A fit that describes it lands near 1 (the reference robots as built
 #: 0.8–1.2); with 60–140 residuals an rms of 2 has a chance far below 1e-6 from noise alone.
@@ -132,6 +147,9 @@ RESIDUAL_GATE = 2.0
 #: A direction whose posterior σ exceeds this fraction of its prior σ is "not observed".
 UNOBSERVED_RATIO = 0.5
 MAX_ITERATIONS = 200
+#: A fit step that lowers χ² by less than this has converged, whatever χ² is: the likelihood
+#: changes by a twentieth of a percent, no estimate by a measurable part of its σ.
+CHI2_STEP = 1e-3
 
 
 def layout(model):
@@ -252,6 +270,9 @@ class Estimate:
     tempco_index: int | None = None
     #: The temperature the level reference is fitted at (the measurements' median), °C.
     temperature_c: float = math.nan
+    #: How many poses besides the first stood on a floor tilt of their own
+    #: (:func:`pose_floors`; their tilts follow the temperature coefficient in ``theta``).
+    own_floors: int = 0
 
     @property
     def tempco(self) -> tuple[np.ndarray, np.ndarray] | None:
@@ -298,16 +319,87 @@ def _stop_points(model) -> list[tuple[int, int, float]]:
             for joint in fitted_joints(model) for i, leg in enumerate(model.legs)]
 
 
-def _reading(model, m: Measurement, theta, tempco: int | None, t_ref: float):
+def _reading(model, m: Measurement, theta, tail: "_Tail", floor: int | None = None):
     """What ``m`` reads by the fit's parameters ``theta`` (a list, floats or symbols): the
-    leg kind's model on the parameters before ``tempco``, plus the level reference's change
-    with the die temperature, ``c (T − t_ref)`` per axis (``c`` at ``theta[tempco:tempco + 2]``;
-    nothing with ``tempco`` None)."""
-    if tempco is None:
-        return m.predicted(model, theta)
-    roll, pitch = m.predicted(model, theta[:tempco])
-    d = m.temperature_c - t_ref
-    return roll + theta[tempco] * d, pitch + theta[tempco + 1] * d
+    leg kind's model on the layout's parameters (``theta[:tail.start]``), its floor slope plus
+    the tilt of its pose's own floor at ``theta[floor:floor + 2]`` (None: the first pose's),
+    plus the level reference's change with the die temperature,
+    ``c (T − t_ref)`` per axis (``c`` at ``theta[tail.tempco:tail.tempco + 2]``; nothing
+    without it)."""
+    base = list(theta[:tail.start])
+    if floor is not None:
+        k = layout(model).SLOPE.start
+        base[k], base[k + 1] = base[k] + theta[floor], base[k + 1] + theta[floor + 1]
+    roll, pitch = m.predicted(model, base)
+    if tail.tempco is None:
+        return roll, pitch
+    d = m.temperature_c - tail.t_ref
+    return roll + theta[tail.tempco] * d, pitch + theta[tail.tempco + 1] * d
+
+
+@dataclass(frozen=True)
+class _Tail:
+    """Where the fit keeps what follows the layout's parameters: ``start`` the first index
+    after them, ``tempco`` the temperature coefficient's (None: none; fitted at ``t_ref`` °C),
+    ``floors`` each measurement's own-floor index (:func:`_reading`), or None."""
+
+    start: int
+    tempco: int | None = None
+    t_ref: float = math.nan
+    floors: tuple = ()
+
+
+def _feet_xy(model, m: Measurement) -> np.ndarray:
+    """(6, 2): the commanded feet of floor measurement ``m``, body frame, m, as drawn."""
+    from hexopt.robot import kinematics as kin
+    from hexopt.robot import serial_leg as sl
+
+    if m.joints is not None:
+        return np.array([np.asarray(sl.foot_position(model.leg(n), q), float)[:2]
+                         for n, q in zip(model.leg_names, np.asarray(m.joints, float))])
+    return np.array([kin.foot_position(model, n, float(k), float(h))[:2]
+                     for n, k, h in zip(model.leg_names, m.knees, m.hips)])
+
+
+def _slide(a, b) -> float:
+    """How far (m) feet at ``a`` (n, 2) must slide on the floor to stand at ``b`` (n, 2, body
+    frame): the largest distance left after the body's horizontal turn and shift that best
+    carries ``a`` onto ``b`` (Kabsch) — feet the body merely moves over do not slide."""
+    A, B = a - a.mean(axis=0), b - b.mean(axis=0)
+    u, _, vt = np.linalg.svd(A.T @ B)
+    R = u @ np.diag([1.0, float(np.sign(np.linalg.det(u @ vt)))]) @ vt
+    return float(np.max(np.linalg.norm(A @ R - B, axis=1)))
+
+
+def pose_floors(model, measurements) -> list:
+    """Per measurement, the patch of floor its feet stand on: 0 the first floor pose's, shared
+    by every pose whose supporting feet stand within :data:`FOOTPRINT_SLIDE_M` of it
+    (:func:`_slide`); each pose farther, one of its own (1, 2, … in order; both headings of a
+    pose share one, the reversal turning the robot on the same spot); None on the stand.
+
+    The rod-linkage knees slide every foot 7.5–8 mm outwards or in between the plan's
+    mid-stroke and its stroke's ends (the tip's arc), and a millimetre of bump under one foot
+    tilts the body by about a tenth of a degree: those poses' floor gets a tilt of its own,
+    which the two headings measure and the robot's parameters (read from their mean) do not
+    share. The poses near the first keep one floor, whose heading differences also show the
+    loaded feet's response to the slope.
+    """
+    first, keys, out = None, {}, []
+    for m in measurements:
+        if m.on_stand:
+            out.append(None)
+            continue
+        xy, support = _feet_xy(model, m), np.asarray(m.support, bool)
+        if first is None:
+            first = (xy, support)
+        both = support & first[1]
+        if both.sum() >= 3 and _slide(first[0][both], xy[both]) <= FOOTPRINT_SLIDE_M:
+            out.append(0)
+            continue
+        pose = m.joints if m.joints is not None else np.r_[m.knees, m.hips]
+        key = (np.round(np.asarray(pose, float), 9).tobytes(), tuple(m.support))
+        out.append(keys.setdefault(key, len(keys) + 1))
+    return out
 
 
 def _whitening(model, measurements, theta0, stop_points: bool = True):
@@ -332,11 +424,12 @@ def _whitening(model, measurements, theta0, stop_points: bool = True):
     return out
 
 
-def _residual_functions(model, measurements, theta0, stop_points: bool = True, tempco: int | None = None,
-                        t_ref: float = math.nan):
-    """(r(θ), J(θ)) for the whitened measurement residuals (the temperature coefficient at
-    ``theta[tempco:]``, :func:`_reading`), through CasADi when it is installed."""
-    W = _whitening(model, measurements, theta0 if tempco is None else theta0[:tempco], stop_points)
+def _residual_functions(model, measurements, theta0, stop_points: bool = True, tail: _Tail | None = None):
+    """r(θ) -> (r, J) for the whitened measurement residuals (what follows the layout's
+    parameters: ``tail``, :func:`_reading`), through CasADi when it is installed."""
+    tail = _Tail(len(theta0)) if tail is None else tail
+    floors = tail.floors or (None,) * len(measurements)
+    W = _whitening(model, measurements, theta0[:tail.start], stop_points)
     n = len(theta0)
     try:
         import casadi as ca
@@ -345,8 +438,8 @@ def _residual_functions(model, measurements, theta0, stop_points: bool = True, t
     if ca is not None:
         th = ca.SX.sym("theta", n)
         res = []
-        for m, w in zip(measurements, W):
-            roll, pitch = _reading(model, m, [th[i] for i in range(n)], tempco, t_ref)
+        for m, w, fl in zip(measurements, W, floors):
+            roll, pitch = _reading(model, m, [th[i] for i in range(n)], tail, fl)
             e = (m.roll - roll, m.pitch - pitch)
             res += [w[0, 0] * e[0] + w[0, 1] * e[1], w[1, 0] * e[0] + w[1, 1] * e[1]]
         r = ca.vertcat(*res)
@@ -359,8 +452,8 @@ def _residual_functions(model, measurements, theta0, stop_points: bool = True, t
 
     def r_of(theta):
         out = []
-        for m, w in zip(measurements, W):
-            roll, pitch = _reading(model, m, list(theta), tempco, t_ref)
+        for m, w, fl in zip(measurements, W, floors):
+            roll, pitch = _reading(model, m, list(theta), tail, fl)
             out += list(w @ np.array([m.roll - roll, m.pitch - pitch]))
         return np.array(out)
 
@@ -469,12 +562,8 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=None,
     mean, sigma0 = _measured_priors(model, *prior(model, prior_sigma),
                                     magnitudes if prior_sigma is None else None, clock)
     kappa = layout(model).COMPLIANCE
-    tempco, t_ref = None, math.nan
-    temps = [m.temperature_c for m in measurements]
-    if all(math.isfinite(t) for t in temps):
-        tempco, t_ref = mean.size, float(np.median(temps))
-        mean, sigma0 = np.r_[mean, 0.0, 0.0], np.r_[sigma0, [TEMPCO_PRIOR_SIGMA] * 2]
-    rj = _residual_functions(model, measurements, mean, stop_point_noise, tempco, t_ref)
+    mean, sigma0, tail = _with_tail(model, measurements, mean, sigma0)
+    rj = _residual_functions(model, measurements, mean, stop_point_noise, tail)
     w = 1.0 / sigma0
 
     def full(theta):
@@ -492,11 +581,13 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=None,
         new_cost = float(r_new @ r_new)
         if new_cost < cost:
             theta, r, J, lam = theta + step, r_new, J_new, lam / 3
-            # converged: the cost (χ²) falls by less than a millionth, or the step is a
-            # ten-thousandth of every parameter's prior σ. (At 1e-9 the HS-645MG model's fit
-            # crept for 1374 Gauss-Newton steps along its unobserved common knee offset, each
-            # 0.05σ and 1e-5 of χ², statistically nothing.)
-            converged = (cost - new_cost < 1e-6 * max(cost, 1.0)
+            # converged: the cost (χ²) falls by less than a millionth of itself or by less
+            # than CHI2_STEP, or the step is a ten-thousandth of every parameter's prior σ.
+            # (At 1e-9 the HS-645MG model's fit crept for 1374 Gauss-Newton steps along its
+            # unobserved common knee offset, each 0.05σ and 1e-5 of χ², statistically nothing;
+            # a validation robot's, 180 steps of 0.05–0.2σ zig-zagging down a curved valley at
+            # 3e-4 of χ² each.)
+            converged = (cost - new_cost < max(1e-6 * max(cost, 1.0), CHI2_STEP)
                          or float(np.abs(step / sigma0).max()) < 1e-4)
             cost = new_cost
             if converged or np.abs(step).max() < 1e-12:
@@ -509,11 +600,33 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=None,
         raise CalibrationError(f"calibration fit did not converge in {MAX_ITERATIONS} iterations")
     cov = np.linalg.inv(J.T @ J)
     n_meas = 2 * len(measurements)
-    rms = math.sqrt(float(r[:n_meas] @ r[:n_meas]) / n_meas)
+    own = sum(1 for g in set(tail.floors) if g is not None)
+    # each own floor tilt takes up its pose's two heading differences, whatever the robot: the
+    # rms is over the residuals that are left to tell whether the model describes it
+    rms = math.sqrt(float(r[:n_meas] @ r[:n_meas]) / max(n_meas - 2 * own, 1))
     return Estimate(theta=theta, sigma=np.sqrt(np.diag(cov)), covariance=cov,
                     unobserved=_unobserved(model, cov, w) + _unobserved_compliance(model, cov, w),
-                    rms_residual=rms, iterations=it,
-                    tempco_index=tempco, temperature_c=t_ref)
+                    rms_residual=rms, iterations=it, tempco_index=tail.tempco, temperature_c=tail.t_ref,
+                    own_floors=own)
+
+
+def _with_tail(model, measurements, mean, sigma0):
+    """``(mean, sigma0, tail)``: the prior with what follows the layout's parameters — the
+    level reference's temperature coefficient when every measurement has its die temperature
+    (``T_ref`` their median), then two floor tilts for each pose after the first
+    (:func:`pose_floors`, prior 0 ± :data:`POSE_FLOOR_PRIOR_SIGMA`) — and where they are
+    (:class:`_Tail`)."""
+    start, tempco, t_ref = mean.size, None, math.nan
+    temps = [m.temperature_c for m in measurements]
+    if all(math.isfinite(t) for t in temps):
+        tempco, t_ref = mean.size, float(np.median(temps))
+        mean, sigma0 = np.r_[mean, 0.0, 0.0], np.r_[sigma0, [TEMPCO_PRIOR_SIGMA] * 2]
+    poses = pose_floors(model, measurements)
+    own = max([g for g in poses if g is not None], default=0)
+    floor0 = mean.size
+    floors = tuple(None if not g else floor0 + 2 * (g - 1) for g in poses)
+    mean, sigma0 = np.r_[mean, [0.0] * (2 * own)], np.r_[sigma0, [POSE_FLOOR_PRIOR_SIGMA] * (2 * own)]
+    return mean, sigma0, _Tail(start, tempco, t_ref, floors)
 
 
 def _unobserved_compliance(model, cov, w) -> tuple[str, ...]:

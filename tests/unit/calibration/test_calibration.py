@@ -151,8 +151,11 @@ def test_fit_with_noise_is_within_its_own_uncertainty(model):
     for seed in range(6):
         th = truth_vector(10 + seed)
         est = es.estimate(model, synthetic(model, th, noise_deg=0.01, seed=seed, stop_points=True))
-        errors.append((est.theta - th) / est.sigma)
-        # 72 residuals, ~20 parameters the data determine (the rest held by their priors)
+        errors.append((est.theta[:th.size] - th) / est.sigma[:th.size])
+        # 44 residuals; the stroke's two ends each take two of them for their own floor tilt
+        # (the rms is over the other 40), and ~20 parameters the data determine take more
+        # (the rest held by their priors)
+        assert est.own_floors == 2
         assert 0.6 < est.rms_residual < 1.3
         assert np.all(np.abs(est.theta[ob.LEVEL] - th[ob.LEVEL]) < 3.5 * est.sigma[ob.LEVEL])
     z = np.array(errors)[:, :ob.OFFSET.start]  # level and gains
@@ -420,3 +423,60 @@ def test_the_compliance_the_plan_barely_sees_is_named_unobserved(model):
     est = es.estimate(model, synthetic(model, th, noise_deg=0.01, seed=1, poses=five, stop_points=True))
     assert est.sigma[k] < 0.3 * prior_sigma and abs(est.theta[k] - th[k]) < 2 * est.sigma[k]
     assert not [u for u in est.unobserved if u.startswith("compliance")]
+
+
+@pytest.mark.parametrize("turn_deg, shift_mm", [(0.0, 0.0), (7.0, 0.0), (-3.0, 25.0)])
+def test_feet_the_body_moves_over_do_not_slide(turn_deg, shift_mm):
+    """A rigid horizontal turn and shift of the feet is no slide; spreading six feet on a
+    circle radially by d slides each foot d, whatever the turn and shift on top."""
+    ang = np.radians([30, 90, 150, 210, 270, 330])
+    a = 0.2 * np.c_[np.cos(ang), np.sin(ang)] + [0.01, -0.02]
+    c, s = math.cos(math.radians(turn_deg)), math.sin(math.radians(turn_deg))
+    R = np.array([[c, -s], [s, c]])
+    moved = a @ R.T + [1e-3 * shift_mm, 0.0]
+    assert es._slide(a, moved) < 1e-12
+    centre = a.mean(axis=0)
+    spread = centre + (a - centre) * (1 + 0.004 / np.linalg.norm(a - centre, axis=1))[:, None]
+    assert es._slide(a, spread @ R.T + [1e-3 * shift_mm, 0.0]) == pytest.approx(0.004, abs=1e-9)
+
+
+def test_the_stroke_ends_stand_on_floors_of_their_own(model):
+    """The plan's mid-stroke poses keep the first pose's floor (their feet move under 1 mm);
+    each stroke end (7.5-8 mm) gets its own, shared by its two headings; the stand none."""
+    ms = synthetic(model, truth_vector(1))
+    stand = dataclasses.replace(ms[0], on_stand=True)
+    floors = es.pose_floors(model, [stand] + ms)
+    heights = [p.height_fraction for p in pl.plan(model)]
+    ends = [i for i, h in enumerate(heights) if abs(h - 0.5) > 0.2]
+    assert floors[0] is None and len(ends) == 2
+    per_heading = [floors[1:1 + len(heights)], floors[1 + len(heights):]]
+    assert per_heading[0] == per_heading[1]
+    assert sorted(per_heading[0][i] for i in ends) == [1, 2]
+    assert all(g == 0 for i, g in enumerate(per_heading[0]) if i not in ends)
+
+
+@pytest.mark.slow
+def test_a_bump_under_the_stroke_ends_is_the_floors_not_the_robots(model, monkeypatch):
+    """Readings of a robot whose stroke-end poses stand 0.15 deg tilted on their patches of
+    floor (a tilt that turns with the heading, as the reversal sees a floor): the fit with the
+    poses' own floors describes them and recovers the level reference and gains within their
+    sigma; one floor for every pose cannot (its rms above the gate)."""
+    th = truth_vector(12)
+    ms = synthetic(model, th, noise_deg=0.01, seed=3)
+    heights = [p.height_fraction for p in pl.plan(model)] * 2
+    # each end's patch of floor tilted its own way, in the frame of heading 0
+    tilt = {"extended": np.radians([0.12, -0.09]), "retracted": np.radians([0.09, 0.12])}
+    bumped = []
+    for m, h in zip(ms, heights):
+        if abs(h - 0.5) > 0.2:
+            x, y = tilt["extended" if h < 0.5 else "retracted"]
+            c, s = math.cos(m.heading), math.sin(m.heading)  # as the robot turned by the heading sees it
+            m = dataclasses.replace(m, roll=m.roll + c * x + s * y, pitch=m.pitch - s * x + c * y)
+        bumped.append(m)
+    est = es.estimate(model, bumped, stop_point_noise=False)
+    assert est.own_floors == 2 and est.rms_residual < 1.5
+    assert np.all(np.abs(est.theta[ob.LEVEL] - th[ob.LEVEL]) < 3 * est.sigma[ob.LEVEL])
+    assert np.all(np.abs(est.theta[ob.GAIN] - th[ob.GAIN]) < 3 * est.sigma[ob.GAIN])
+    monkeypatch.setattr(es, "FOOTPRINT_SLIDE_M", 1.0)  # every pose on the first floor
+    one = es.estimate(model, bumped, stop_point_noise=False)
+    assert one.own_floors == 0 and one.rms_residual > es.RESIDUAL_GATE

@@ -98,7 +98,8 @@ def test_without_a_temperature_spread_it_stays_at_its_prior(model):
     assert sigma == pytest.approx([es.TEMPCO_PRIOR_SIGMA] * 2, rel=1e-9)
     plain = es.estimate(model, [dataclasses.replace(m, temperature_c=math.nan) for m in ms], stop_point_noise=False)
     assert plain.tempco is None and plain.theta.size == est.theta.size - 2
-    assert est.theta[:-2] == pytest.approx(plain.theta, rel=1e-6, abs=1e-10)
+    k = est.tempco_index
+    assert np.delete(est.theta, [k, k + 1]) == pytest.approx(plain.theta, rel=1e-6, abs=1e-10)
     assert calibration_from(model, plain, temperature_c=26.5, method=es.METHOD).imu_level_tempco is None
 
 
