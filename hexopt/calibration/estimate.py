@@ -9,9 +9,9 @@ Gauss-Newton (Levenberg-Marquardt) on the Jacobian of the CasADi kinematics
 (:mod:`hexopt.calibration.observation` through CasADi's automatic differentiation), or — on
 the robot, where CasADi is not installed — central differences on the same float path.
 
-The floor is read under each pose (:func:`pose_floors`): every pose after the first gets a
-floor tilt of its own, which the reversal's two headings measure, so bumps under feet that
-moved do not pass for the robot's errors.
+The floor is read under the feet (:func:`pose_floors`): a pose whose feet slid to another
+patch of it gets a floor tilt of its own, which the reversal's two headings measure, so a bump
+under feet that moved does not pass for the robot's errors.
 
 The covariance is the inverse of JᵀJ (priors included); a combination of the reported
 parameters (:func:`reported`) whose posterior σ is still more than :data:`UNOBSERVED_RATIO` of
@@ -39,8 +39,8 @@ METHOD = ("reversal at two headings with the body on a stand, then on the feet o
           "least squares on the model's kinematics with compliant knees, the feet's height and "
           "linkage errors, the plate's tilt and the accelerometer's tilt sensitivity; the "
           "compliance's prior from the model's servos; the level reference's temperature coefficient "
-          "from each measurement's die temperature; the floor's tilt under each pose its own, from the "
-          "reversal")
+          "from each measurement's die temperature; the floor's tilt of its own under each pose whose "
+          "feet slid, from the reversal")
 #: The 3-DOF robot's :data:`METHOD` (:func:`method_of`).
 SERIAL_METHOD = ("reversal at two headings with the body on a stand, then on the feet with the body raised, "
                  "lowered, tilted and shifted over them and each leg lifted in turn, each foot lifted and "
@@ -130,7 +130,7 @@ CLOCK_PRIOR_SIGMA = PCA9685_OSCILLATOR_TOLERANCE / math.sqrt(3)
 #: calibration whose measurements cannot see the coefficient then states the datasheet's drift
 #: as its own (the runner's drift bound stays what it was without the coefficient).
 TEMPCO_PRIOR_SIGMA = 0.5e-3
-#: Prior 1σ of the floor's tilt under each pose after the first, relative to the first's (the
+#: Prior 1σ of the floor's tilt under a pose whose feet slid, relative to the first pose's (the
 #: floor slope), per axis, rad (:func:`pose_floors`): as free as the floor's slope itself; the
 #: reversal measures it (it turns with the heading, the robot's errors do not).
 POSE_FLOOR_PRIOR_SIGMA = math.radians(2.0)
@@ -270,7 +270,7 @@ class Estimate:
     tempco_index: int | None = None
     #: The temperature the level reference is fitted at (the measurements' median), °C.
     temperature_c: float = math.nan
-    #: How many poses besides the first stood on a floor tilt of their own
+    #: How many poses stood on a floor tilt of their own, their feet slid from the first's
     #: (:func:`pose_floors`; their tilts follow the temperature coefficient in ``theta``).
     own_floors: int = 0
 
@@ -613,7 +613,7 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=None,
 def _with_tail(model, measurements, mean, sigma0):
     """``(mean, sigma0, tail)``: the prior with what follows the layout's parameters — the
     level reference's temperature coefficient when every measurement has its die temperature
-    (``T_ref`` their median), then two floor tilts for each pose after the first
+    (``T_ref`` their median), then two floor tilts for each pose whose feet slid
     (:func:`pose_floors`, prior 0 ± :data:`POSE_FLOOR_PRIOR_SIGMA`) — and where they are
     (:class:`_Tail`)."""
     start, tempco, t_ref = mean.size, None, math.nan
