@@ -350,15 +350,13 @@ class _Tail:
 
 
 def _feet_xy(model, m: Measurement) -> np.ndarray:
-    """(6, 2): the commanded feet of floor measurement ``m``, body frame, m, as drawn."""
+    """(6, 2): the commanded feet of floor measurement ``m``, body frame, m, as drawn
+    (:func:`hexopt.levelling.serial_path.feet_of`, :func:`hexopt.robot.kinematics.feet`)."""
+    from hexopt.levelling.serial_path import feet_of
     from hexopt.robot import kinematics as kin
-    from hexopt.robot import serial_leg as sl
 
-    if m.joints is not None:
-        return np.array([np.asarray(sl.foot_position(model.leg(n), q), float)[:2]
-                         for n, q in zip(model.leg_names, np.asarray(m.joints, float))])
-    return np.array([kin.foot_position(model, n, float(k), float(h))[:2]
-                     for n, k, h in zip(model.leg_names, m.knees, m.hips)])
+    feet = feet_of(model, m.joints) if m.joints is not None else kin.feet(model, m.knees, m.hips)
+    return feet[:, :2]
 
 
 def _slide(a, b) -> float:
