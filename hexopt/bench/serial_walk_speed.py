@@ -38,13 +38,14 @@ def play_on_twin(model, walk, build_seed: int | None) -> str:
     twin on its ground (as drawn, or as built from ``build_seed``), open loop (no IMU trim)."""
     from hexopt.servo import Maestro, ServoMap  # noqa: PLC0415 - the twin only with --twin
     from hexopt.sim.as_built import draw  # noqa: PLC0415
-    from hexopt.sim.twin import Twin  # noqa: PLC0415
+    from hexopt.sim.twin import MAESTRO_REPLY_TIMEOUT_S, Twin  # noqa: PLC0415
 
     g, grnd, smap = walk.gait, walk.ground, ServoMap(model)
     names = model.legs[0].joint_names
     build = None if build_seed is None else draw(model, build_seed)
     with Twin(model, inclination=grnd.inclination, yaw=grnd.yaw - grnd.heading, seed=1,
-              stance=walk.joints[0], build=build) as tw, Maestro(tw.maestro_port, timeout=0.5) as maestro:
+              stance=walk.joints[0], build=build) as tw, \
+            Maestro(tw.maestro_port, timeout=MAESTRO_REPLY_TIMEOUT_S) as maestro:
         tw.settle(1.0)
         start, tilt = tw.body_position().copy(), []
         for q in walk.joints[1:]:

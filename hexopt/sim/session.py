@@ -20,14 +20,6 @@ from typing import Callable
 
 from hexopt.record import RunLog
 
-#: The Maestro driver's read timeout on the twin's pty, s, wall clock. The emulator answers from
-#: a thread of the host, which shares its cores with the physics and, in a test run or a sweep,
-#: with other workers: a reply can take longer than a real Maestro's (about a millisecond over
-#: USB) with no robot time passing, since the lock-step clock stands still while the driver
-#: waits. The driver's own default (0.1 s) is for the real board; a query the twin leaves
-#: unanswered (the ``maestro-silent`` fault) still ends in the same timeout error.
-TWIN_REPLY_TIMEOUT_S = 0.5
-
 
 @dataclass
 class TwinSession:
@@ -212,9 +204,10 @@ def servo_driver(model, twin, servo_map, device_number=None, calibration=None, *
     boards at clocks measured before, and ``before_rest(boards)`` runs before the rest pose
     (the clocks' measurement, :func:`hexopt.servo.clock_measure.measure_clocks`)."""
     from hexopt.servo import Maestro
+    from hexopt.sim.twin import MAESTRO_REPLY_TIMEOUT_S
 
     if model.controller.kind != "pca9685":
-        with Maestro(twin.maestro_port, timeout=TWIN_REPLY_TIMEOUT_S, device_number=device_number) as maestro:
+        with Maestro(twin.maestro_port, timeout=MAESTRO_REPLY_TIMEOUT_S, device_number=device_number) as maestro:
             yield maestro, None
         return
     from hexopt.calibration.clock import driver_clock

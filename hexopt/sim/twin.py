@@ -5,7 +5,7 @@
     hexopt.imu.MPU6050(twin.i2c_bus, time_source=twin.clock.now, sleep=twin.clock.sleep)
         └─ Mpu6050Emulator ◄── MuJoCo accelerometer + gyro at site "imu"
                                (+ DLPF, datasheet noise and bias; int16 quantisation)
-    hexopt.servo.Maestro(twin.maestro_port)
+    hexopt.servo.Maestro(twin.maestro_port, timeout=MAESTRO_REPLY_TIMEOUT_S)
         └─ pty ─ PtyMaestroServer ─ MaestroEmulator ──► pulses ──► ServoBank (finite speed,
                                                         dead band) ──► MuJoCo position actuators
 
@@ -53,7 +53,7 @@ Usage (the runner's code is the robot's code; only the buses and the clock diffe
     with Twin(model, inclination=math.radians(7.6), yaw=math.radians(40), seed=0) as twin:
         twin.settle(1.0)                                  # drop onto the slope, come to rest
         imu = MPU6050(twin.i2c_bus, time_source=twin.clock.now, sleep=twin.clock.sleep)
-        with Maestro(twin.maestro_port, timeout=0.5) as maestro:
+        with Maestro(twin.maestro_port, timeout=MAESTRO_REPLY_TIMEOUT_S) as maestro:
             up = GravityEstimator(model.imu_rotation).estimate(imu.read_samples(100)).up_body
             maestro.set_targets(ServoMap(model).targets(knees, hips))
             while maestro.get_moving_state():             # with a Maestro speed limit set
@@ -98,6 +98,14 @@ class TwinDivergenceError(HexoptError):
     as a fault like any hardware fault."""
 
 _MIN_PARTIAL_STEP_S = 1e-7
+
+#: The Maestro driver's read timeout on the twin's pty, s, wall clock. The emulator answers from
+#: a thread of the host, which shares its cores with the physics and, in a test run or a sweep,
+#: with other workers: a reply can take longer than a real Maestro's (about a millisecond over
+#: USB) with no robot time passing, since the lock-step clock stands still while the driver
+#: waits. The driver's own default (0.1 s) is for the real board; a query the twin leaves
+#: unanswered (the ``maestro-silent`` fault) still ends in the same timeout error.
+MAESTRO_REPLY_TIMEOUT_S = 0.5
 
 
 class _PhysicsClock:
