@@ -22,10 +22,11 @@ prior σ.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from hexopt.calibration import handling
 from hexopt.calibration import observation as ob
 from hexopt.calibration import serial_observation as so
 from hexopt.errors import HexoptError
@@ -170,14 +171,18 @@ PROBED_CLOCK_METHOD = ("; each PCA9685 board's clock timed on a GPIO line before
 
 #: What every :func:`method_of` ends with: the tilt sensitivity's prior (:func:`tilt_gain_prior`).
 TILT_GAIN_METHOD = "; the tilt sensitivity's diagonal prior from the accelerometer's magnitude at rest"
+#: What every leg kind's :func:`method_of` ends with: the stated 1σ carries what the fit takes as
+#: exact (:mod:`hexopt.calibration.handling`).
+HANDLING_METHOD = "; the stated 1 sigma with a person's turns between placements and the plate's seat on the stand"
 
 
 def method_of(model) -> str:
     """What the calibration of ``model``'s leg kind does (the file's ``method``)."""
     probed = PROBED_CLOCK_METHOD if getattr(getattr(model, "controller", None), "clock_probes", ()) else ""
     if layout(model) is not so:
-        return METHOD + probed + TILT_GAIN_METHOD
-    return (SERIAL_CLOCK_METHOD if ob.clock_boards(model) else SERIAL_METHOD) + probed + TILT_GAIN_METHOD
+        return METHOD + probed + TILT_GAIN_METHOD + HANDLING_METHOD
+    return ((SERIAL_CLOCK_METHOD if ob.clock_boards(model) else SERIAL_METHOD) + probed + TILT_GAIN_METHOD
+            + HANDLING_METHOD)
 
 
 def default_prior_sigma(model) -> np.ndarray:
@@ -273,6 +278,17 @@ class Estimate:
     #: How many poses stood on a floor tilt of their own, their feet slid from the first's
     #: (:func:`pose_floors`; their tilts follow the temperature coefficient in ``theta``).
     own_floors: int = 0
+    #: The part of ``covariance`` the builder's handling adds (the turns between placements
+    #: and the plate's seat on the stand, :mod:`hexopt.calibration.handling`); ``sigma`` and
+    #: ``covariance`` carry it, the unobserved combinations are the data's alone.
+    handling: np.ndarray | None = None
+
+    @property
+    def fit_sigma(self) -> np.ndarray:
+        """Each parameter's 1σ from the data and the priors alone: :attr:`sigma` without the
+        handling's part (what the noise model claims, for data without the hands' errors)."""
+        cov = self.covariance if self.handling is None else self.covariance - self.handling
+        return np.sqrt(np.maximum(np.diag(cov), 0.0))
 
     @property
     def tempco(self) -> tuple[np.ndarray, np.ndarray] | None:
@@ -602,10 +618,28 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=None,
     # each own floor tilt takes up its pose's two heading differences, whatever the robot: the
     # rms is over the residuals that are left to tell whether the model describes it
     rms = math.sqrt(float(r[:n_meas] @ r[:n_meas]) / max(n_meas - 2 * own, 1))
-    return Estimate(theta=theta, sigma=np.sqrt(np.diag(cov)), covariance=cov,
+    W = _whitening(model, measurements, mean[:tail.start], stop_point_noise)
+    D = handling.nuisance_columns(measurements, J[:n_meas], layout(model).PLATE,
+                                  _heading_columns(model, measurements, theta, tail, W))
+    hand = handling.propagated(cov, J[:n_meas], D)
+    return Estimate(theta=theta, sigma=np.sqrt(np.diag(cov + hand)), covariance=cov + hand,
                     unobserved=_unobserved(model, cov, w) + _unobserved_compliance(model, cov, w),
                     rms_residual=rms, iterations=it, tempco_index=tail.tempco, temperature_c=tail.t_ref,
-                    own_floors=own)
+                    own_floors=own, handling=hand)
+
+
+def _heading_columns(model, measurements, theta, tail: "_Tail", W, step: float = 1e-4) -> np.ndarray:
+    """(2 n,): each whitened residual's change per rad of its own measurement's heading at
+    ``theta`` (central differences of :func:`_reading`; ``W`` the fit's whitening), for
+    :func:`hexopt.calibration.handling.nuisance_columns`."""
+    floors = tail.floors or (None,) * len(measurements)
+    out = np.zeros(2 * len(measurements))
+    th = [float(v) for v in theta]
+    for i, (m, w, fl) in enumerate(zip(measurements, W, floors)):
+        hi = np.array(_reading(model, replace(m, heading=m.heading + step), th, tail, fl), float)
+        lo = np.array(_reading(model, replace(m, heading=m.heading - step), th, tail, fl), float)
+        out[2 * i:2 * i + 2] = -(w @ (hi - lo)) / (2 * step)
+    return out
 
 
 def _with_tail(model, measurements, mean, sigma0):

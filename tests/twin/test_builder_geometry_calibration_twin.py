@@ -34,7 +34,7 @@ def test_the_long_thigh_calibrates_within_the_gate_and_its_stated_sigma():
     check_fit(model, est)
     assert est.rms_residual < 0.75 * RESIDUAL_GATE, est.rms_residual
     level = np.degrees(est.theta[ob.LEVEL])
-    sigma = np.degrees(est.sigma[ob.LEVEL])
+    sigma = np.degrees(est.fit_sigma[ob.LEVEL])
     truth = np.array(run.truth["imu_level_offset_deg"])
     assert np.all(np.abs(level - truth) <= 2 * sigma), (level - truth, sigma)
     assert np.all(sigma < 0.05), sigma  # the level reference stays as well observed as the reference robot's

@@ -64,11 +64,11 @@ def test_calibrating_the_robot_as_built_is_honest_and_under_a_minute():
     est = estimate(model, run.recording.measurements)
     assert est.rms_residual < 1.5
     err = np.degrees(est.theta[ob.LEVEL]) - np.array(run.truth["imu_level_offset_deg"])
-    assert np.all(np.abs(err) < 3 * np.degrees(est.sigma[ob.LEVEL])), (err, np.degrees(est.sigma[ob.LEVEL]))
+    assert np.all(np.abs(err) < 3 * np.degrees(est.fit_sigma[ob.LEVEL])), (err, np.degrees(est.fit_sigma[ob.LEVEL]))
     # the stand step: within the 0.03 deg on this robot (its plate tilts the stand's
     # reading by 0.010, 0.003 deg), with a 1 sigma of about the plate's tolerance
     assert np.all(np.abs(err) < 0.03), err
-    assert np.all(np.degrees(est.sigma[ob.LEVEL]) < 0.04)
+    assert np.all(np.degrees(est.fit_sigma[ob.LEVEL]) < 0.04)
     assert sum(m.on_stand for m in run.recording.measurements) == 2
 
 

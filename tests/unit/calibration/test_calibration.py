@@ -151,13 +151,13 @@ def test_fit_with_noise_is_within_its_own_uncertainty(model):
     for seed in range(6):
         th = truth_vector(10 + seed)
         est = es.estimate(model, synthetic(model, th, noise_deg=0.01, seed=seed, stop_points=True))
-        errors.append((est.theta[:th.size] - th) / est.sigma[:th.size])
+        errors.append((est.theta[:th.size] - th) / est.fit_sigma[:th.size])
         # 44 residuals; the stroke's two ends each take two of them for their own floor tilt
         # (the rms is over the other 40), and ~20 parameters the data determine take more
         # (the rest held by their priors)
         assert est.own_floors == 2
         assert 0.6 < est.rms_residual < 1.3
-        assert np.all(np.abs(est.theta[ob.LEVEL] - th[ob.LEVEL]) < 3.5 * est.sigma[ob.LEVEL])
+        assert np.all(np.abs(est.theta[ob.LEVEL] - th[ob.LEVEL]) < 3.5 * est.fit_sigma[ob.LEVEL])
     z = np.array(errors)[:, :ob.OFFSET.start]  # level and gains
     assert np.sqrt(np.mean(z ** 2)) < 1.6  # the stated 1 sigma is honest
 
@@ -204,8 +204,8 @@ def test_feet_heights_that_tilt_the_body_are_read_as_level_reference_within_its_
     est = es.estimate(model, synthetic(model, th, noise_deg=0.002, seed=3), stop_point_noise=False)
     err = est.theta[ob.LEVEL] - th[ob.LEVEL]
     assert abs(err[0]) > 0.5 * abs(body_roll)  # not separated from the level reference
-    assert abs(err[0]) < 3 * est.sigma[ob.LEVEL][0]  # and the stated 1σ says so
-    assert est.sigma[ob.LEVEL][0] > 0.5 * abs(body_roll)
+    assert abs(err[0]) < 3 * est.fit_sigma[ob.LEVEL][0]  # and the stated 1σ says so
+    assert est.fit_sigma[ob.LEVEL][0] > 0.5 * abs(body_roll)
 
 
 @pytest.mark.parametrize("heading", [0.0, math.pi, 0.7], ids=["0", "180", "40deg"])
@@ -265,8 +265,8 @@ def test_the_stand_separates_the_feet_heights_from_the_level_reference(model):
     err_both = np.abs(both.theta[ob.LEVEL] - th[ob.LEVEL])
     assert err_feet[0] > D(0.05)
     assert np.all(err_both < D(0.03)) and err_both[0] < 0.3 * err_feet[0]
-    assert np.all(both.sigma[ob.LEVEL] < D(0.04)) and np.all(both.sigma[ob.LEVEL] < 0.3 * feet_only.sigma[ob.LEVEL])
-    assert np.all(err_both < 3 * both.sigma[ob.LEVEL])
+    assert np.all(both.fit_sigma[ob.LEVEL] < D(0.04)) and np.all(both.fit_sigma[ob.LEVEL] < 0.3 * feet_only.fit_sigma[ob.LEVEL])
+    assert np.all(err_both < 3 * both.fit_sigma[ob.LEVEL])
 
 
 def test_no_measurements_is_an_error(model):
@@ -475,8 +475,8 @@ def test_a_bump_under_the_stroke_ends_is_the_floors_not_the_robots(model, monkey
         bumped.append(m)
     est = es.estimate(model, bumped, stop_point_noise=False)
     assert est.own_floors == 2 and est.rms_residual < 1.5
-    assert np.all(np.abs(est.theta[ob.LEVEL] - th[ob.LEVEL]) < 3 * est.sigma[ob.LEVEL])
-    assert np.all(np.abs(est.theta[ob.GAIN] - th[ob.GAIN]) < 3 * est.sigma[ob.GAIN])
+    assert np.all(np.abs(est.theta[ob.LEVEL] - th[ob.LEVEL]) < 3 * est.fit_sigma[ob.LEVEL])
+    assert np.all(np.abs(est.theta[ob.GAIN] - th[ob.GAIN]) < 3 * est.fit_sigma[ob.GAIN])
     monkeypatch.setattr(es, "FOOTPRINT_SLIDE_M", 1.0)  # every pose on the first floor
     one = es.estimate(model, bumped, stop_point_noise=False)
     assert one.own_floors == 0 and one.rms_residual > es.RESIDUAL_GATE

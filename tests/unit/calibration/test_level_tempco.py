@@ -65,7 +65,8 @@ def test_the_coefficient_is_recovered_within_its_sigma(model, warm_fit):
     """Two stand reversals 3 °C apart: the coefficient within 2σ on both axes, its σ what the
     difference of the two sessions' level references alone gives (each session the mean of two
     readings, σ/√2; their difference over 3 °C: 0.01° / 3 = 0.0033°/°C), well inside the prior."""
-    c, sigma = warm_fit.tempco
+    c = warm_fit.tempco[0]
+    sigma = warm_fit.fit_sigma[warm_fit.tempco_index:warm_fit.tempco_index + 2]  # no hands' errors here
     assert np.all(np.abs(c - TEMPCO) < 2 * sigma), (np.degrees(c), np.degrees(sigma))
     expected = D(NOISE_DEG) / 3.0
     assert sigma == pytest.approx([expected, expected], rel=0.15)

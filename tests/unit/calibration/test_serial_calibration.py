@@ -156,7 +156,7 @@ def test_the_fit_finds_what_it_says_it_finds(model, seed):
     noise = math.radians(0.01)
     est = es.estimate(model, synthetic(model, th, noise, seed), stop_point_noise=False)
     rep = es.reported(model)
-    z = (est.theta[rep] - th[rep]) / est.sigma[rep]
+    z = (est.theta[rep] - th[rep]) / est.fit_sigma[rep]
     assert np.abs(z).max() < 3.5
     assert np.abs(np.degrees(est.theta[so.LEVEL] - th[so.LEVEL])).max() < 0.05
     assert 0.5 < est.rms_residual < 1.5
