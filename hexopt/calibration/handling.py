@@ -104,3 +104,14 @@ def propagated(cov, J_meas, D) -> np.ndarray:
     a fit of covariance ``cov`` and measurement Jacobian ``J_meas``: ``C Jᵀ D Dᵀ J C``."""
     G = np.asarray(cov) @ np.asarray(J_meas).T @ np.asarray(D)
     return G @ G.T
+
+
+def level_line(est, level: slice, stand: slice) -> str:
+    """One line for ``hexopt calibrate``: the hands' part of the level reference's stated 1σ
+    (deg, roll / pitch, in quadrature within it) and the slope of the stand's top the fit found
+    (``est`` an :class:`~hexopt.calibration.estimate.Estimate`; ``level``, ``stand`` the
+    layout's slices): what a stand set level would take away."""
+    hand = np.degrees(np.sqrt(np.maximum(np.diag(est.handling)[level], 0.0)))
+    slope = math.degrees(math.hypot(*(float(v) for v in est.theta[stand])))
+    return (f"of that 1 sigma, a person's turns and the plate's seat: {hand[0]:.4f} / {hand[1]:.4f} deg "
+            f"(the stand's top slopes {slope:.2f} deg: on a stand set level the turns matter less)")

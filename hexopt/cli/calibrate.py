@@ -65,7 +65,8 @@ def _identity_line(cal, servo_kind: str) -> str:
 
 def _fit_and_write(model, recording, args, *, truth=None, extra=None, imu_self_test=None,
                    maestro_serial_number=None) -> int:
-    from hexopt.calibration.estimate import check_fit, estimate, method_of
+    from hexopt.calibration import handling
+    from hexopt.calibration.estimate import check_fit, estimate, layout, method_of
     from hexopt.calibration.result import calibration_from, report
 
     est = estimate(model, recording.measurements, clock=recording.clock, magnitudes=recording.magnitudes)
@@ -81,6 +82,7 @@ def _fit_and_write(model, recording, args, *, truth=None, extra=None, imu_self_t
     deg = math.degrees
     print(f"IMU level reference: roll {deg(cal.imu_level[0]):+.4f} pitch {deg(cal.imu_level[1]):+.4f} deg "
           f"(1 sigma {deg(cal.imu_level_sigma[0]):.4f} / {deg(cal.imu_level_sigma[1]):.4f})")
+    print(handling.level_line(est, layout(model).LEVEL, layout(model).STAND_SLOPE))
     if cal.accel_scale is not None:
         print(f"accelerometer scale at rest: {cal.accel_scale[0]:.5f} +- {cal.accel_scale[1]:.5f} g "
               f"(poses within {deg(cal.accel_scale[2]):.2f} deg of the level reference)")

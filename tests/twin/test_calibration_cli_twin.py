@@ -29,6 +29,7 @@ def test_calibrating_the_robot_as_drawn_finds_no_errors(tmp_path):
     out, rep = tmp_path / "cal.toml", tmp_path / "cal.json"
     r = hexopt_cli("calibrate", "--sim", "--ideal", "-o", str(out), "--json", str(rep))
     assert r.returncode == 0, r.stdout + r.stderr
+    assert "of that 1 sigma, a person's turns and the plate's seat: " in r.stdout, r.stdout
     cal = read(out, hexopt.load_model(MODEL_PATH))
     report = json.loads(rep.read_text())
     assert set(report) >= {"model_sha256", "estimate", "uncertainty", "truth"}

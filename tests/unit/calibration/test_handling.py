@@ -87,6 +87,9 @@ def test_a_turn_on_a_sloping_stand_moves_the_level_reference_across_the_slope(mo
     assert math.sqrt(w[0]) < 0.35 * across  # along the slope: the seat's and the floor's share
     assert abs(float(v[:, 1] @ s)) / math.hypot(*s) < 0.2  # the large one across the slope
     assert np.allclose(est.sigma ** 2, np.diag(est.covariance))  # the stated σ carries it
+    line = handling.level_line(est, ob.LEVEL, ob.STAND_SLOPE)
+    hands = np.degrees(np.sqrt(np.diag(est.handling)[ob.LEVEL]))
+    assert f"{hands[0]:.4f} / {hands[1]:.4f} deg" in line and "the stand's top slopes 0.50 deg" in line
 
 
 @pytest.mark.slow
