@@ -438,13 +438,11 @@ def _whitening(model, measurements, theta0, stop_points: bool = True):
     return out
 
 
-def _residual_functions(model, measurements, theta0, stop_points: bool = True, tail: _Tail | None = None):
-    """r(θ) -> (r, J) for the whitened measurement residuals (what follows the layout's
-    parameters: ``tail``, :func:`_reading`), through CasADi when it is installed."""
-    tail = _Tail(len(theta0)) if tail is None else tail
+def _residual_functions(model, measurements, W, n: int, tail: _Tail):
+    """r(θ) -> (r, J) for the measurement residuals whitened by ``W`` (:func:`_whitening`) over
+    ``n`` parameters (what follows the layout's: ``tail``, :func:`_reading`), through CasADi
+    when it is installed."""
     floors = tail.floors or (None,) * len(measurements)
-    W = _whitening(model, measurements, theta0[:tail.start], stop_points)
-    n = len(theta0)
     try:
         import casadi as ca
     except ImportError:
@@ -577,7 +575,8 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=None,
                                     magnitudes if prior_sigma is None else None, clock)
     kappa = layout(model).COMPLIANCE
     mean, sigma0, tail = _with_tail(model, measurements, mean, sigma0)
-    rj = _residual_functions(model, measurements, mean, stop_point_noise, tail)
+    W = _whitening(model, measurements, mean[:tail.start], stop_point_noise)
+    rj = _residual_functions(model, measurements, W, len(mean), tail)
     w = 1.0 / sigma0
 
     def full(theta):
@@ -618,7 +617,6 @@ def estimate(model, measurements: list[Measurement], *, prior_sigma=None,
     # each own floor tilt takes up its pose's two heading differences, whatever the robot: the
     # rms is over the residuals that are left to tell whether the model describes it
     rms = math.sqrt(float(r[:n_meas] @ r[:n_meas]) / max(n_meas - 2 * own, 1))
-    W = _whitening(model, measurements, mean[:tail.start], stop_point_noise)
     D = handling.nuisance_columns(measurements, J[:n_meas], layout(model).PLATE,
                                   _heading_columns(model, measurements, theta, tail, W))
     hand = handling.propagated(cov, J[:n_meas], D)
